@@ -1,0 +1,72 @@
+"""The `flipbench` command: one verb per module under `flipbench.commands`.
+
+Each command module has `register(subparsers)`, which adds its parser and
+sets `handler(args) -> int` as the default. Exit codes everywhere:
+0 = success / all checks pass, 1 = a check or comparison failed (a
+regression), 2 = bad input or a broken run. Bad input prints one line per
+problem on stderr and never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .cases import CaseError
+
+#: Verbs in help order; a module that does not exist yet is skipped.
+COMMANDS = (
+    "check", "cases", "schema", "run", "compare", "bench",
+    "validate", "reference", "report", "sweep", "gate",
+)
+
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # usage errors are bad input: exit 2, one line
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def add_set_option(parser: argparse.ArgumentParser) -> None:
+    """`--set dotted.key=value` (repeatable), for every verb that takes a case."""
+    parser.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        help="override a case key; the value is parsed as YAML, e.g. --set domain.cells=[40,40,2]",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="flipbench", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f".commands.{name}", __package__)
+        except ModuleNotFoundError as exc:
+            if exc.name and exc.name.endswith(f"commands.{name}"):
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except CaseError as exc:
+        for issue in exc.issues:
+            print(issue, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("flipbench: interrupted; files already written are kept", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

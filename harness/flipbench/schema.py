@@ -1,0 +1,307 @@
+"""Case schema v1: every key with its type, unit, default and description.
+
+The pydantic models here are the single source of truth for the case format;
+`cases/schema.json` is generated from them (`flipbench schema`) and a test
+fails when the committed copy is stale. Loading YAML, `base:` overlays and
+error reporting live in `cases.py`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+SCHEMA_VERSION = 1
+
+Effect = Literal["gravity", "pressure", "density_correction", "viscosity"]
+SolverName = Literal["cpp", "python"]
+ReferenceName = Literal[
+    "martin_moyce_1952_front",
+    "martin_moyce_1952_height",
+    "ritter_front",
+    "lobovsky_2014_levels",
+    "taylor_green_energy",
+    "jaxcfd_taylor_green_energy",
+    "hydrostatic_pressure",
+]
+
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+PositiveVec3 = tuple[PositiveFloat, PositiveFloat, PositiveFloat]
+
+
+class Strict(BaseModel):
+    """Base: unknown keys are errors, no silent coercion of floats to ints."""
+
+    model_config = ConfigDict(extra="forbid", strict=False, validate_default=True)
+
+
+class Domain(Strict):
+    size: PositiveVec3 = Field(description="Box extent along x, y, z [m]; the origin is at 0.")
+    cells: tuple[
+        Annotated[int, Field(ge=1, le=4096)],
+        Annotated[int, Field(ge=1, le=4096)],
+        Annotated[int, Field(ge=1, le=4096)],
+    ] = Field(description="Cells along x, y, z before `refine` [-]; cells must be cubes.")
+    refine: Annotated[float, Field(gt=0, le=16, allow_inf_nan=False)] = Field(
+        1.0,
+        description="Resolution knob [-]: cells per axis are round(cells * refine); "
+        "particles scale with refine^3.",
+    )
+
+    @property
+    def resolved_cells(self) -> tuple[int, int, int]:
+        return tuple(max(1, round(c * self.refine)) for c in self.cells)  # type: ignore[return-value]
+
+    @property
+    def cell_size(self) -> float:
+        return self.size[0] / self.resolved_cells[0]
+
+    @model_validator(mode="after")
+    def _cells_are_cubes(self) -> Domain:
+        n = self.resolved_cells
+        h = [s / c for s, c in zip(self.size, n)]
+        if max(h) - min(h) > 1e-6 * max(h):
+            raise ValueError(
+                f"cells must be cubes: size/cells gives h = {h[0]:.6g}, {h[1]:.6g}, {h[2]:.6g} m"
+            )
+        return self
+
+
+class Box(Strict):
+    min: Vec3 = Field(description="Lower corner [m].")
+    max: Vec3 = Field(description="Upper corner [m]; each component greater than `min`.")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Box:
+        for axis, (lo, hi) in enumerate(zip(self.min, self.max)):
+            if not hi > lo:
+                raise ValueError(f"max[{axis}] = {hi} must exceed min[{axis}] = {lo}")
+        return self
+
+
+class FluidShape(Strict):
+    box: Box = Field(description="Axis-aligned box filled with particles.")
+    velocity: Vec3 = Field((0.0, 0.0, 0.0), description="Initial particle velocity [m/s].")
+    density_ratio: Annotated[float, Field(gt=0, le=64, allow_inf_nan=False)] = Field(
+        1.0,
+        description="Seeding density relative to rest [-]: the shape is seeded with "
+        "particles_per_cell * density_ratio particles per cell (dense_blob packs 4x).",
+    )
+
+
+class InitialVelocity(Strict):
+    field: Literal["none", "taylor_green"] = Field(
+        "none",
+        description="Analytic velocity added to every particle: `taylor_green` is "
+        "u = A sin(x) cos(y), v = -A cos(x) sin(y) (x, y in metres).",
+    )
+    amplitude: FiniteFloat = Field(1.0, description="A [m/s].")
+
+
+class Physics(Strict):
+    gravity: Vec3 = Field((0.0, -9.81, 0.0), description="Gravitational acceleration [m/s^2].")
+    density: PositiveFloat = Field(1000.0, description="Rest density of the liquid [kg/m^3].")
+    viscosity: Annotated[float, Field(ge=0, le=1e3, allow_inf_nan=False)] = Field(
+        0.0, description="Kinematic viscosity [m^2/s]; used only with the `viscosity` effect."
+    )
+
+
+class Transfer(Strict):
+    scheme: Literal["pic", "flip", "apic"] = Field("flip", description="Particle/grid transfer.")
+    flip_ratio: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = Field(
+        0.95, description="FLIP share of the PIC/FLIP blend [-] (flip only)."
+    )
+
+
+class Solve(Strict):
+    tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] = Field(
+        1e-6, description="Relative residual tolerance ||r|| / ||b|| of the CG solve [-]."
+    )
+    max_iterations: Annotated[int, Field(ge=1, le=100000)] = Field(
+        1000, description="CG iteration cap [-]."
+    )
+    preconditioner: Literal["mic0", "ic0", "none"] = Field(
+        "mic0", description="Incomplete-Cholesky preconditioner of the CG solve."
+    )
+
+
+class DensityCorrection(Solve):
+    mode: Literal["off", "always", "adaptive"] = Field(
+        "adaptive",
+        description="`off` never runs, `always` runs every step, `adaptive` runs when some "
+        "fluid cell has rho/rho0 > alpha + beta * N_i / N_max (thesis eq. 17).",
+    )
+    alpha: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = Field(
+        1.05, description="Threshold offset [-]."
+    )
+    beta: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = Field(
+        0.0, description="Threshold slope on the particle-count ratio N_i / N_max [-]."
+    )
+    scope: Literal["global", "local"] = Field(
+        "global",
+        description="`global` solves on all fluid cells; `local` only on boxes around the "
+        "triggered cells dilated by `margin` (p2 = 0 on their boundary).",
+    )
+    margin: Annotated[int, Field(ge=0, le=64)] = Field(2, description="Dilation of local boxes [cells].")
+
+
+class ViscositySolver(Solve):
+    method: Literal["explicit", "implicit"] = Field(
+        "implicit", description="Explicit (sub-stepped) or implicit (CG) grid diffusion."
+    )
+
+
+class Time(Strict):
+    end: Annotated[float, Field(ge=0, le=1e4, allow_inf_nan=False)] = Field(
+        1.0, description="Simulated end time [s]."
+    )
+    cfl: Annotated[float, Field(gt=0, le=10, allow_inf_nan=False)] = Field(
+        1.0, description="CFL number: dt = cfl * h / max|v| [-]."
+    )
+    dt_max: PositiveFloat = Field(0.002, description="Largest step [s].")
+    dt_min: PositiveFloat = Field(1e-6, description="Smallest step [s]; a smaller CFL step is an error.")
+    output_every: PositiveFloat = Field(0.01, description="Interval between outputs [s].")
+    max_steps: Annotated[int, Field(ge=1)] | None = Field(
+        None, description="Stop after this many steps even before `end` (stress cases)."
+    )
+
+    @model_validator(mode="after")
+    def _dt_range(self) -> Time:
+        if self.dt_min > self.dt_max:
+            raise ValueError(f"dt_min = {self.dt_min} must not exceed dt_max = {self.dt_max}")
+        return self
+
+
+class Output(Strict):
+    particles: bool = Field(True, description="Write particles_NNNNN.vtu at each output time.")
+    grid: bool = Field(True, description="Write grid_NNNNN.vti at each output time.")
+
+
+class Dam(Strict):
+    width: PositiveFloat = Field(description="Initial column width a [m] (Martin & Moyce).")
+    height: PositiveFloat = Field(description="Initial column height n^2 a [m].")
+
+
+class Measurements(Strict):
+    dam: Dam | None = Field(None, description="Dam-break column; enables front_x and column_height.")
+    gauges: list[PositiveFloat] = Field(
+        default_factory=list, description="x positions of water-level gauges [m]."
+    )
+
+
+class ReferenceCheck(Strict):
+    rms_max: PositiveFloat = Field(description="Largest accepted RMS error, in the data's units.")
+    max_max: PositiveFloat | None = Field(None, description="Largest accepted pointwise error.")
+
+
+class Checks(Strict):
+    particle_count: Literal["exact", "none"] = Field("exact", description="Particle count check.")
+    volume_drift_max: PositiveFloat | None = Field(
+        None, description="Largest |V(t)/V(0) - 1| over the run [-]."
+    )
+    divergence_linf_max: PositiveFloat | None = Field(
+        None, description="Largest post-projection divergence over fluid cells, in units of U/h [-]."
+    )
+    density_max: PositiveFloat | None = Field(
+        None, description="Largest rho/rho0 at the final time [-]."
+    )
+    velocity_max: PositiveFloat | None = Field(
+        None, description="Largest particle speed at the final time [m/s] (still tanks)."
+    )
+    energy_growth_max: PositiveFloat | None = Field(
+        None, description="Largest (E(t) - E(0)) / E(0) of kinetic + potential energy [-]."
+    )
+    references: dict[ReferenceName, ReferenceCheck] = Field(
+        default_factory=dict, description="Reference data sets and their error tolerances."
+    )
+    compare: dict[str, PositiveFloat] = Field(
+        default_factory=dict,
+        description="Cross-solver tolerances per metrics.csv column (flipbench compare).",
+    )
+
+
+class Case(Strict):
+    """One simulation scene: geometry, physics, method options and what to check."""
+
+    schema_: Literal[1] = Field(alias="schema", description="Schema version; must be 1.")
+    name: str = Field(description="Case name; also the run sub-folder name.", pattern=r"^[A-Za-z0-9_\-]+$")
+    description: str = Field("", description="One line saying what the case reproduces.")
+    domain: Domain
+    fluid: list[FluidShape] = Field(default_factory=list, description="Union of fluid shapes.")
+    obstacles: list[Box] = Field(default_factory=list, description="Solid boxes.")
+    particles_per_cell: Annotated[int, Field(ge=1, le=64)] = Field(
+        8, description="Rest particle count per cell N_max [-]; sets the particle mass."
+    )
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = Field(1, description="Seed of the jittered lattice.")
+    jitter: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = Field(
+        0.5, description="Jitter of each particle within its lattice cell [fraction of spacing]."
+    )
+    initial_velocity: InitialVelocity = Field(default_factory=InitialVelocity)
+    physics: Physics = Field(default_factory=Physics)
+    effects: list[Effect] = Field(
+        default_factory=lambda: ["gravity", "pressure"], description="Stages to run, by name."
+    )
+    transfer: Transfer = Field(default_factory=Transfer)
+    advection: Literal["euler", "rk2"] = Field(
+        "rk2", description="`euler` moves with the particle velocity; `rk2` through the grid."
+    )
+    density_correction: DensityCorrection = Field(default_factory=DensityCorrection)
+    pressure: Solve = Field(default_factory=Solve)
+    viscosity_solver: ViscositySolver = Field(default_factory=ViscositySolver)
+    time: Time = Field(default_factory=Time)
+    output: Output = Field(default_factory=Output)
+    measurements: Measurements = Field(default_factory=Measurements)
+    solvers: list[SolverName] = Field(
+        default_factory=lambda: ["cpp", "python"], description="Solvers that run this case."
+    )
+    checks: Checks = Field(default_factory=Checks)
+
+    model_config = ConfigDict(extra="forbid", populate_by_name=True)
+
+    @field_validator("effects", "solvers")
+    @classmethod
+    def _unique(cls, value: list[str]) -> list[str]:
+        dupes = sorted({v for v in value if value.count(v) > 1})
+        if dupes:
+            raise ValueError(f"listed twice: {', '.join(dupes)}")
+        return value
+
+    # Derived quantities shared by both solvers and the harness.
+    @property
+    def cell_size(self) -> float:
+        return self.domain.cell_size
+
+    @property
+    def cells(self) -> tuple[int, int, int]:
+        return self.domain.resolved_cells
+
+    @property
+    def particle_mass(self) -> float:
+        """m_p such that rho0 = m_p * particles_per_cell / h^3 equals physics.density."""
+        return self.physics.density * self.cell_size**3 / self.particles_per_cell
+
+    def has(self, effect: str) -> bool:
+        return effect in self.effects
+
+
+def estimated_particles(case: Case) -> int:
+    """Upper estimate of the seeded particle count (before removing obstacle overlap)."""
+    h3 = case.cell_size**3
+    total = 0.0
+    for shape in case.fluid:
+        volume = math.prod(hi - lo for lo, hi in zip(shape.box.min, shape.box.max))
+        total += volume / h3 * case.particles_per_cell * shape.density_ratio
+    return int(total)
+
+
+def estimated_memory_bytes(case: Case) -> int:
+    """What a run needs, roughly: particles (both solvers' state) plus grid fields."""
+    nx, ny, nz = case.cells
+    cells = nx * ny * nz
+    # ~120 B per particle (positions, velocities, APIC matrix, sort keys, output copies)
+    # and ~200 B per cell (faces x3, old faces x3, weights, pressure, CG vectors, types).
+    return estimated_particles(case) * 120 + cells * 200

@@ -1,0 +1,80 @@
+"""Deterministic initial particles, seeded once by the harness for every solver.
+
+Each fluid box is filled with a lattice whose spacing gives
+`particles_per_cell * density_ratio` particles per cell, each point jittered
+inside its lattice cell with numpy's PCG64 generator. Points that fall in an
+earlier box of the union, or inside an obstacle, are dropped, so overlapping
+shapes never duplicate particles. Both solvers receive the same float32
+arrays, so they start from bit-identical particles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .schema import Box, Case
+
+
+@dataclass(frozen=True)
+class Particles:
+    positions: np.ndarray  # (N, 3) float32, metres
+    velocities: np.ndarray  # (N, 3) float32, m/s
+
+    @property
+    def count(self) -> int:
+        return int(self.positions.shape[0])
+
+
+def _inside(points: np.ndarray, box: Box) -> np.ndarray:
+    lo, hi = np.asarray(box.min), np.asarray(box.max)
+    return np.all((points >= lo) & (points < hi), axis=1)
+
+
+def _lattice(box: Box, spacing: float, jitter: float, rng: np.random.Generator) -> np.ndarray:
+    lo, hi = np.asarray(box.min, dtype=np.float64), np.asarray(box.max, dtype=np.float64)
+    extent = hi - lo
+    counts = np.maximum(1, np.rint(extent / spacing)).astype(np.int64)
+    step = extent / counts
+    axes = [lo[a] + (np.arange(counts[a]) + 0.5) * step[a] for a in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    grid += (rng.random(grid.shape) - 0.5) * jitter * step
+    return grid
+
+
+def taylor_green_velocity(points: np.ndarray, amplitude: float) -> np.ndarray:
+    """u = A sin x cos y, v = -A cos x sin y, w = 0 (divergence free, x and y in metres)."""
+    x, y = points[:, 0], points[:, 1]
+    out = np.zeros_like(points)
+    out[:, 0] = amplitude * np.sin(x) * np.cos(y)
+    out[:, 1] = -amplitude * np.cos(x) * np.sin(y)
+    return out
+
+
+def seed_particles(case: Case) -> Particles:
+    """The initial particles of `case`; identical for identical cases and seeds."""
+    rng = np.random.Generator(np.random.PCG64(case.seed))
+    h = case.cell_size
+    size = np.asarray(case.domain.size)
+    chunks_x, chunks_v = [], []
+    for index, shape in enumerate(case.fluid):
+        spacing = h / np.cbrt(case.particles_per_cell * shape.density_ratio)
+        points = _lattice(shape.box, spacing, case.jitter, rng)
+        keep = np.ones(len(points), dtype=bool)
+        for earlier in case.fluid[:index]:
+            keep &= ~_inside(points, earlier.box)
+        for obstacle in case.obstacles:
+            keep &= ~_inside(points, obstacle)
+        points = np.clip(points[keep], 0.0, np.nextafter(size, 0))
+        velocity = np.broadcast_to(np.asarray(shape.velocity, dtype=np.float64), points.shape).copy()
+        chunks_x.append(points)
+        chunks_v.append(velocity)
+    positions = np.concatenate(chunks_x) if chunks_x else np.zeros((0, 3))
+    velocities = np.concatenate(chunks_v) if chunks_v else np.zeros((0, 3))
+    if case.initial_velocity.field == "taylor_green":
+        velocities = velocities + taylor_green_velocity(positions, case.initial_velocity.amplitude)
+    return Particles(
+        positions=np.ascontiguousarray(positions, dtype=np.float32),
+        velocities=np.ascontiguousarray(velocities, dtype=np.float32),
+    )

@@ -1,0 +1,4 @@
+#pragma once
+namespace flipcore {
+const char* version();
+}

@@ -1,0 +1,1 @@
+"""The NumPy solver: the readable specification of the method (placeholder)."""
