@@ -122,8 +122,17 @@ def _mark(node: yaml.Node, file: str) -> Mark:
     return Mark(file, node.start_mark.line + 1, node.start_mark.column + 1)
 
 
+_PLAIN_TAGS = {
+    "tag:yaml.org,2002:" + t for t in ("str", "int", "float", "bool", "null", "seq", "map")
+}
+
+
 def _convert(node, path, file, marks, constructor, issues):
     marks[path] = _mark(node, file)
+    if node.tag not in _PLAIN_TAGS:
+        issues.append(CaseIssue(_mark(node, file), path,
+                                f"YAML tag {node.tag!r} is not allowed (plain values only)"))
+        return None
     if isinstance(node, yaml.MappingNode):
         out: dict[Any, Any] = {}
         for key_node, value_node in node.value:
@@ -195,10 +204,10 @@ def _read_with_bases(path: Path, chain: tuple[Path, ...]) -> tuple[dict, dict[Pa
         raise CaseError([CaseIssue(base_mark, ("base",), "must be a relative path to another case folder")])
     base_path = resolve_case_path(path.parent / base_ref).resolve()
     if base_path in chain:
-        cycle = " -> ".join(str(p) for p in chain + (base_path,))
+        cycle = " -> ".join(_display(p) for p in chain + (base_path,))
         raise CaseError([CaseIssue(base_mark, ("base",), f"base cycle: {cycle}")])
     if not base_path.is_file():
-        raise CaseError([CaseIssue(base_mark, ("base",), f"base case not found: {base_path}")])
+        raise CaseError([CaseIssue(base_mark, ("base",), f"base case not found: {_display(base_path)}")])
     base_data, base_marks, files = _read_with_bases(base_path, chain + (base_path,))
     merged_marks = {**base_marks, **marks}
     return _merge(base_data, data), merged_marks, files + [path]
@@ -292,7 +301,10 @@ def _issue_from_pydantic(error: dict, marks: dict[Path_, Mark]) -> CaseIssue:
         return CaseIssue(_mark_for(marks, path[:-1]), path, "required key is missing")
     message = error["msg"].removeprefix("Value error, ")
     if kind == "literal_error":
-        message = f"{message} (got {error.get('input')!r})"
+        got = error.get("input")
+        allowed = [str(v) for v in (error.get("ctx") or {}).get("expected", "").replace("'", "").replace(" or ", ", ").split(", ") if v]
+        close = difflib.get_close_matches(str(got), allowed, n=1) if isinstance(got, str) else []
+        message = f"{message} (got {got!r}" + (f"; did you mean '{close[0]}'?)" if close else ")")
     return CaseIssue(_mark_for(marks, path), path, message)
 
 
@@ -307,11 +319,14 @@ def _semantic_issues(case: Case, marks: dict[Path_, Mark]) -> list[CaseIssue]:
             for axis in range(3):
                 tol = 1e-9 * size[axis]
                 if box.min[axis] < -tol or box.max[axis] > size[axis] + tol:
+                    corner = "min" if box.min[axis] < -tol else "max"
                     issues.append(CaseIssue(
-                        _mark_for(marks, path), path,
+                        _mark_for(marks, path + (corner, axis)), path,
                         f"lies outside the domain along axis {axis}: [{box.min[axis]}, "
                         f"{box.max[axis]}] is not within [0, {size[axis]}]"))
                     break
+    if issues:  # the memory estimate is meaningless for shapes outside the domain
+        return issues
     limit = int(os.environ.get("FLIPBENCH_MEMORY_LIMIT", DEFAULT_MEMORY_LIMIT))
     need = estimated_memory_bytes(case)
     if need > limit:

@@ -1,0 +1,2 @@
+base: ../b
+name: cycle_a

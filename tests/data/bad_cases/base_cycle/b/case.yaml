@@ -1,0 +1,2 @@
+base: ../a
+name: cycle_b

@@ -1,0 +1,2 @@
+base: ../no_such_case
+name: missing_base
