@@ -1,0 +1,314 @@
+"""Every metric of DESIGN.md "Metrics", defined once and computed from a solver's views.
+
+The harness measures both solvers the same way: density, fluid cells, volume
+and the dam-break measurements come from the particle *positions* (splatted
+here with the docs/method.md cell-centre weights), never from a solver's own
+density field; the divergence comes from the solver's face velocities on the
+cells the solver projected (its `cell_type` view).
+
+Entry point: `measure(case, views, ...)` returns a `Measurement` (one
+metrics.csv row plus the density histogram counts). The small functions it
+uses are public so that validation and reports can reuse a single definition.
+Units are SI; density is the dimensionless ratio rho/rho0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .schema import Case
+
+CELL_AIR, CELL_FLUID, CELL_SOLID = 0, 1, 2  # as solver_api
+
+#: A cell column counts as liquid where its z-averaged rho/rho0 reaches this (DESIGN.md).
+LIQUID_RATIO = 0.5
+#: rho/rho0 above which a cell counts as over-dense in `frac_rho_over_1p1`.
+OVERDENSE_RATIO = 1.1
+#: Fixed histogram bin edges of rho/rho0 over fluid cells: 0.05 wide up to 2, then coarser.
+HISTOGRAM_EDGES = np.concatenate([np.linspace(0.0, 2.0, 41), [2.5, 3, 4, 6, 8, 12, 16, np.inf]])
+#: Speed used to normalise the divergence when nothing moves [m/s].
+STILL_SPEED = 1.0
+
+
+@dataclass(frozen=True)
+class Views:
+    """What a metric may read from a solver (any array-likes; copied to float64 here)."""
+
+    positions: Any  # (N, 3)
+    velocities: Any  # (N, 3)
+    u: Any = None  # (nx+1, ny, nz); None before the first step
+    v: Any = None
+    w: Any = None
+    cell_type: Any = None  # (nx, ny, nz) from the solver's last step
+    pressure: Any = None  # (nx, ny, nz) [Pa]
+    particle_ids: Any = None  # (N,) input index of each row
+
+    @classmethod
+    def of(cls, solver: Any) -> Views:
+        """The views of a SolverProtocol object (copies, so later steps cannot change them)."""
+        fields = [np.array(getattr(solver, name)) for name in ("positions", "velocities")]
+        for name in ("u", "v", "w", "cell_type", "pressure", "particle_ids"):
+            value = getattr(solver, name, None)
+            fields.append(None if value is None else np.array(value))
+        return cls(*fields)
+
+
+@dataclass(frozen=True)
+class Measurement:
+    row: dict[str, float]  # one metrics.csv row (without time, step, timing columns)
+    histogram: np.ndarray  # counts per HISTOGRAM_EDGES bin
+
+
+# --------------------------------------------------------------------------- grid
+
+
+def solid_mask(case: Case) -> np.ndarray:
+    """(nx, ny, nz) bool: cell centre inside an obstacle box (min <= c < max)."""
+    nx, ny, nz = case.cells
+    h = case.cell_size
+    centres = [(np.arange(n) + 0.5) * h for n in (nx, ny, nz)]
+    solid = np.zeros((nx, ny, nz), dtype=bool)
+    for box in case.obstacles:
+        inside = [(c >= lo) & (c < hi) for c, lo, hi in zip(centres, box.min, box.max)]
+        solid |= inside[0][:, None, None] & inside[1][None, :, None] & inside[2][None, None, :]
+    return solid
+
+
+def _flat(i: np.ndarray, j: np.ndarray, k: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
+    """Flat index of cell (i, j, k) in a C-ordered (nx, ny, nz) array."""
+    return (i * shape[1] + j) * shape[2] + k
+
+
+def particle_cells(positions: np.ndarray, case: Case) -> tuple[np.ndarray, ...]:
+    """Cell index per axis of each particle: clamp(floor(x/h), 0, n-1)."""
+    x = np.asarray(positions, dtype=np.float64) / case.cell_size
+    return tuple(np.clip(np.floor(x[:, a]), 0, n - 1).astype(np.int64) for a, n in enumerate(case.cells))
+
+
+def particle_counts(positions: np.ndarray, case: Case) -> np.ndarray:
+    """(nx, ny, nz) int: N_i, the number of particles whose cell is i."""
+    shape = case.cells
+    flat = _flat(*particle_cells(positions, case), shape)
+    return np.bincount(flat, minlength=math.prod(shape)).reshape(shape)
+
+
+def density_ratio(positions: np.ndarray, case: Case) -> np.ndarray:
+    """(nx, ny, nz) rho/rho0: trilinear cell-centre splat / particles_per_cell (method.md)."""
+    shape = case.cells
+    g = np.asarray(positions, dtype=np.float64) / case.cell_size - 0.5
+    base = np.floor(g)
+    frac = g - base
+    base = base.astype(np.int64)
+    total = np.zeros(math.prod(shape))
+    for corner in np.ndindex(2, 2, 2):
+        weight = np.ones(len(g))
+        index = []
+        for a, offset in enumerate(corner):
+            weight *= frac[:, a] if offset else 1.0 - frac[:, a]
+            index.append(np.clip(base[:, a] + offset, 0, shape[a] - 1))
+        total += np.bincount(_flat(*index, shape), weights=weight, minlength=total.size)
+    return total.reshape(shape) / case.particles_per_cell
+
+
+def fluid_mask(positions: np.ndarray, case: Case, solid: np.ndarray | None = None) -> np.ndarray:
+    """(nx, ny, nz) bool: cells holding a particle that are not solid (method.md cell types)."""
+    solid = solid_mask(case) if solid is None else solid
+    return (particle_counts(positions, case) >= 1) & ~solid
+
+
+# --------------------------------------------------------------------------- particles
+
+
+def particles_outside(positions: np.ndarray, case: Case) -> int:
+    """Particles outside the closed domain box, strictly inside an obstacle, or not finite."""
+    x = np.asarray(positions, dtype=np.float64)
+    size = np.asarray(case.domain.size)
+    bad = ~np.all(np.isfinite(x), axis=1)
+    bad |= np.any((x < 0.0) | (x > size), axis=1)
+    for box in case.obstacles:
+        bad |= np.all((x > np.asarray(box.min)) & (x < np.asarray(box.max)), axis=1)
+    return int(bad.sum())
+
+
+def max_speed(velocities: np.ndarray) -> float:
+    v = np.asarray(velocities, dtype=np.float64)
+    return float(np.sqrt((v * v).sum(axis=1)).max()) if len(v) else 0.0
+
+
+def kinetic_energy(velocities: np.ndarray, case: Case) -> float:
+    """sum 1/2 m |v|^2 [J]."""
+    v = np.asarray(velocities, dtype=np.float64)
+    return 0.5 * case.particle_mass * float((v * v).sum())
+
+
+def potential_energy(positions: np.ndarray, case: Case) -> float:
+    """sum -m g.x [J]: zero at the origin plane normal to gravity (y = 0 for g along -y)."""
+    x = np.asarray(positions, dtype=np.float64)
+    g = np.asarray(case.physics.gravity, dtype=np.float64)
+    return -case.particle_mass * float((x @ g).sum()) if len(x) else 0.0
+
+
+# --------------------------------------------------------------------------- grid metrics
+
+
+def volume(ratio: np.ndarray, case: Case) -> float:
+    """V = sum_i min(rho_i/rho0, 1) h^3 [m^3]."""
+    return float(np.minimum(ratio, 1.0).sum()) * case.cell_size**3
+
+
+def divergence(u: np.ndarray, v: np.ndarray, w: np.ndarray, h: float) -> np.ndarray:
+    """(nx, ny, nz) cell divergence of MAC face velocities [1/s] (thesis eq. 21)."""
+    u, v, w = (np.asarray(a, dtype=np.float64) for a in (u, v, w))
+    return (np.diff(u, axis=0) + np.diff(v, axis=1) + np.diff(w, axis=2)) / h
+
+
+def divergence_stats(div: np.ndarray, fluid: np.ndarray, h: float, speed: float) -> dict[str, float]:
+    """RMS and max |div| over fluid cells, in 1/s and in units of U/h (U = speed, or 1 m/s if 0)."""
+    values = div[fluid]
+    if values.size == 0:
+        l2 = linf = 0.0
+    else:
+        l2 = float(np.sqrt(np.mean(values * values)))
+        linf = float(np.abs(values).max())
+    scale = h / (speed if speed > 0 else STILL_SPEED)
+    return {"div_l2": l2, "div_linf": linf, "div_l2_norm": l2 * scale, "div_linf_norm": linf * scale}
+
+
+def density_histogram(ratio: np.ndarray, fluid: np.ndarray) -> np.ndarray:
+    """Counts of fluid-cell rho/rho0 per HISTOGRAM_EDGES bin ([lo, hi), the last one closed)."""
+    counts, _ = np.histogram(ratio[fluid], bins=HISTOGRAM_EDGES)
+    return counts
+
+
+def density_stats(ratio: np.ndarray, fluid: np.ndarray) -> dict[str, float]:
+    """p50, p95, p99 (linear interpolation), max and fraction above 1.1 of fluid-cell rho/rho0."""
+    values = ratio[fluid]
+    if values.size == 0:
+        nan = float("nan")
+        return {"rho_p50": nan, "rho_p95": nan, "rho_p99": nan, "rho_max": nan, "frac_rho_over_1p1": 0.0}
+    p50, p95, p99 = np.percentile(values, [50, 95, 99])
+    return {
+        "rho_p50": float(p50),
+        "rho_p95": float(p95),
+        "rho_p99": float(p99),
+        "rho_max": float(values.max()),
+        "frac_rho_over_1p1": float(np.mean(values > OVERDENSE_RATIO)),
+    }
+
+
+# --------------------------------------------------------------------------- dam break
+
+
+def _run_length(liquid: np.ndarray) -> int:
+    """Number of leading True values of a 1D mask."""
+    dry = np.flatnonzero(~liquid)
+    return int(dry[0]) if dry.size else int(liquid.size)
+
+
+def front_x(ratio: np.ndarray, case: Case) -> float:
+    """Right edge [m] of the contiguous liquid run on the floor row, from the left wall."""
+    bottom = ratio[:, 0, :].mean(axis=1)  # z-average: the slab is quasi-2D
+    return _run_length(bottom >= LIQUID_RATIO) * case.cell_size
+
+
+def column_height(ratio: np.ndarray, case: Case) -> float:
+    """Top [m] of the contiguous liquid column in the cell column at the left wall."""
+    return water_level(ratio, case, 0.0)
+
+
+def water_level(ratio: np.ndarray, case: Case, x: float) -> float:
+    """Height [m] of the contiguous liquid run from the floor in the cell column holding x."""
+    i = min(max(int(math.floor(x / case.cell_size)), 0), case.cells[0] - 1)
+    column = ratio[i, :, :].mean(axis=1)
+    return _run_length(column >= LIQUID_RATIO) * case.cell_size
+
+
+def gauge_column(x: float) -> str:
+    """metrics.csv column name of the water-level gauge at x [m]."""
+    return f"level_{x:g}"
+
+
+def dam_metrics(ratio: np.ndarray, case: Case) -> dict[str, float]:
+    """front_x, column_height (NaN without measurements.dam) and one level_<x> per gauge."""
+    nan = float("nan")
+    dam = case.measurements.dam is not None
+    out = {
+        "front_x": front_x(ratio, case) if dam else nan,
+        "column_height": column_height(ratio, case) if dam else nan,
+    }
+    for x in case.measurements.gauges:
+        out[gauge_column(x)] = water_level(ratio, case, x)
+    return out
+
+
+# --------------------------------------------------------------------------- all of it
+
+
+def _has_faces(views: Views) -> bool:
+    return all(a is not None and np.size(a) > 0 for a in (views.u, views.v, views.w, views.cell_type))
+
+
+def measure(case: Case, views: Views, initial_volume: float | None = None,
+            after_step: bool = True) -> Measurement:
+    """All metrics of one state. `initial_volume` is V(0) for the drift (None: this is t = 0).
+
+    The divergence needs the solver's projected faces, so it is NaN before the
+    first step (`after_step=False`) and whenever the views lack faces.
+    """
+    positions = np.asarray(views.positions, dtype=np.float64)
+    velocities = np.asarray(views.velocities, dtype=np.float64)
+    solid = solid_mask(case)
+    ratio = density_ratio(positions, case)
+    fluid = fluid_mask(positions, case, solid)
+    vol = volume(ratio, case)
+    v0 = vol if initial_volume is None else initial_volume
+    speed = max_speed(velocities)
+    row: dict[str, float] = {
+        "particles": int(len(positions)),
+        "particles_outside": particles_outside(positions, case),
+        "volume": vol,
+        "volume_drift": vol / v0 - 1.0 if v0 > 0 else 0.0,
+        "fluid_cells": int(fluid.sum()),
+    }
+    if after_step and _has_faces(views):
+        div = divergence(views.u, views.v, views.w, case.cell_size)
+        row.update(divergence_stats(div, np.asarray(views.cell_type) == CELL_FLUID, case.cell_size, speed))
+    else:
+        row.update(dict.fromkeys(("div_l2", "div_linf", "div_l2_norm", "div_linf_norm"), float("nan")))
+    row.update(density_stats(ratio, fluid))
+    row["speed_max"] = speed
+    row["kinetic_energy"] = kinetic_energy(velocities, case)
+    row["potential_energy"] = potential_energy(positions, case)
+    row.update(dam_metrics(ratio, case))
+    return Measurement(row=row, histogram=density_histogram(ratio, fluid))
+
+
+def grid_fields(case: Case, views: Views) -> dict[str, np.ndarray]:
+    """Cell fields written to grid_NNNNN.vti: density ratio, cell type, pressure, divergence.
+
+    `velocity` (cell-centre average of the faces) is added when the faces exist.
+    """
+    shape = case.cells
+    positions = np.asarray(views.positions, dtype=np.float64)
+    fields: dict[str, np.ndarray] = {"density_ratio": density_ratio(positions, case)}
+    if views.cell_type is not None and np.size(views.cell_type) == math.prod(shape):
+        fields["cell_type"] = np.asarray(views.cell_type, dtype=np.uint8)
+    else:
+        solid = solid_mask(case)
+        cell_type = np.where(fluid_mask(positions, case, solid), CELL_FLUID, CELL_AIR)
+        fields["cell_type"] = np.where(solid, CELL_SOLID, cell_type).astype(np.uint8)
+    p = views.pressure
+    p = np.zeros(shape) if p is None or np.size(p) != math.prod(shape) else p
+    fields["pressure"] = np.asarray(p, dtype=np.float64)
+    if _has_faces(views):
+        fields["divergence"] = divergence(views.u, views.v, views.w, case.cell_size)
+        u, v, w = (np.asarray(a, dtype=np.float64) for a in (views.u, views.v, views.w))
+        centre = [0.5 * (u[1:] + u[:-1]), 0.5 * (v[:, 1:] + v[:, :-1]), 0.5 * (w[:, :, 1:] + w[:, :, :-1])]
+        fields["velocity"] = np.stack(centre, axis=-1)
+    else:
+        fields["divergence"] = np.zeros(shape)
+    return fields

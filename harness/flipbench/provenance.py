@@ -1,0 +1,147 @@
+"""Where a result came from: commit, machine, compiler, library versions, time.
+
+`collect(threads=...)` returns one JSON-ready dict; run summaries, benchmarks
+and reports all embed it so that every number names its machine and commit.
+Every probe degrades to None (never raises): a missing git, a C++ module
+without `build_info()`, or a missing library is recorded, not fatal.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import platform
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+#: Distributions whose versions every record lists (None when not installed).
+LIBRARIES = (
+    "flipbench", "numpy", "scipy", "pandas", "pydantic", "pyyaml", "meshio", "rich",
+    "matplotlib", "pyvista", "vtk", "jax", "jaxlib", "jax-cfd", "nanobind", "dask",
+)
+
+
+def _repo_root() -> Path:
+    """The checkout holding this package (editable install), else the working folder."""
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / ".git").exists():
+            return parent
+    return Path.cwd()
+
+
+def _git(*args: str, cwd: Path) -> str | None:
+    try:
+        done = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout.strip() if done.returncode == 0 else None
+
+
+def git_info(root: Path | None = None) -> dict[str, Any]:
+    """{commit, dirty, branch}; dirty means tracked files differ from the commit."""
+    root = root or _repo_root()
+    commit = _git("rev-parse", "HEAD", cwd=root)
+    status = _git("status", "--porcelain", "--untracked-files=no", cwd=root)
+    return {
+        "commit": commit,
+        "dirty": None if status is None else bool(status),
+        "branch": _git("rev-parse", "--abbrev-ref", "HEAD", cwd=root),
+    }
+
+
+def _cpu_model() -> str | None:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or None
+
+
+def _memory_bytes() -> int | None:
+    try:
+        with open("/proc/meminfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("MemTotal:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def machine_info(threads: int | None = None) -> dict[str, Any]:
+    """CPU model, logical cores (all, and usable by this process), threads used, memory, OS."""
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        usable = os.cpu_count()
+    return {
+        "cpu": _cpu_model(),
+        "arch": platform.machine(),
+        "cores": os.cpu_count(),
+        "cores_usable": usable,
+        "threads": threads,
+        "memory_bytes": _memory_bytes(),
+        "os": platform.platform(),
+        "hostname": platform.node(),
+    }
+
+
+def build_info() -> dict[str, Any]:
+    """Compiler and flags of the C++ module, from `flipbench._core.build_info()` when it has one."""
+    try:
+        from flipbench import _core  # type: ignore[attr-defined]
+    except ImportError as exc:
+        return {"available": False, "reason": f"flipbench._core not importable: {exc}"}
+    info: dict[str, Any] = {"available": True}
+    if hasattr(_core, "version"):
+        try:
+            info["core_version"] = str(_core.version())
+        except Exception:  # a broken probe must not break a run
+            pass
+    if hasattr(_core, "build_info"):
+        try:
+            info.update(dict(_core.build_info()))
+        except Exception as exc:
+            info["reason"] = f"build_info() failed: {exc}"
+    else:
+        info["reason"] = "flipbench._core has no build_info()"
+    return info
+
+
+def library_versions(names: tuple[str, ...] = LIBRARIES) -> dict[str, str | None]:
+    out: dict[str, str | None] = {}
+    for name in names:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def python_info() -> dict[str, str]:
+    return {"version": platform.python_version(), "implementation": platform.python_implementation(),
+            "executable": sys.executable}
+
+
+def timestamp() -> str:
+    """Now, UTC, ISO 8601 to the second."""
+    return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
+
+
+def collect(threads: int | None = None) -> dict[str, Any]:
+    """Everything above in one dict: git, machine, compiler, libraries, python, timestamp."""
+    return {
+        "git": git_info(),
+        "machine": machine_info(threads),
+        "compiler": build_info(),
+        "libraries": library_versions(),
+        "python": python_info(),
+        "timestamp": timestamp(),
+    }

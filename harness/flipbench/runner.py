@@ -1,0 +1,256 @@
+"""Run one case on one solver and write its run folder DIR/<case>/<solver>/.
+
+    result = run_case(load_case("cases/dam_break_2d"), "python", out_root="runs")
+    result.exit_code  # 0 all checks pass, 1 a check failed, 2 crashed/interrupted
+
+The loop seeds the particles (seeding.py), builds the solver
+(solver_api.make_solver), then steps it to each output time, measuring the
+state there (metrics.py) and rewriting the files (output.py) so that
+whatever has been written is complete and readable if the run stops early
+(Ctrl-C, a crash). At the end the case's checks are evaluated (checks.py).
+The folder layout and every column are documented in docs/run-folder.md.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time as _time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+
+from . import checks as checks_mod
+from . import metrics, output, provenance
+from .cases import LoadedCase
+from .schema import Case
+from .seeding import seed_particles
+from .solver_api import OPTIONAL_STAGES, STAGES, StepStats, make_solver
+
+SUMMARY_VERSION = 1
+#: metrics.csv columns, in order (gauge columns level_<x> follow `column_height`).
+METRICS_COLUMNS = (
+    "time", "step", "particles", "particles_outside", "volume", "volume_drift", "fluid_cells",
+    "div_l2", "div_linf", "div_l2_norm", "div_linf_norm", "rho_p50", "rho_p95", "rho_p99",
+    "rho_max", "frac_rho_over_1p1", "speed_max", "kinetic_energy", "potential_energy",
+    "front_x", "column_height", "density_correction_steps", "wall_ms_median",
+)
+#: Stage timing columns of steps.csv (ms_<stage>); NaN where the stage did not run.
+STAGE_COLUMNS = tuple(f"ms_{s}" for s in STAGES + OPTIONAL_STAGES)
+
+SolverFactory = Callable[..., Any]
+StepHook = Callable[[StepStats], None]
+
+
+@dataclass
+class RunResult:
+    solver: str
+    folder: Path
+    status: str  # "completed" | "interrupted" | "crashed"
+    checks: list[checks_mod.CheckResult] = field(default_factory=list)
+    summary: dict[str, Any] = field(default_factory=dict)
+    error: str | None = None
+
+    @property
+    def exit_code(self) -> int:
+        if self.status != "completed":
+            return 2
+        return 0 if checks_mod.all_passed(self.checks) else 1
+
+
+def run_folder(out_root: str | Path, case: Case, solver: str) -> Path:
+    return Path(out_root) / case.name / solver
+
+
+def output_times(case: Case) -> list[float]:
+    """Output times after t = 0: every multiple of output_every up to end, and end itself."""
+    every, end = case.time.output_every, case.time.end
+    count = math.floor(end / every + 1e-9)
+    times = [k * every for k in range(1, count + 1)]
+    if not times or end - times[-1] > 1e-9 * every:
+        times.append(end)
+    return [t for t in times if t > 0]
+
+
+def step_row(stats: StepStats) -> dict[str, Any]:
+    """One steps.csv row from a solver's StepStats (stage times in ms)."""
+    row: dict[str, Any] = {"step": stats["step"], "time": stats["time"], "dt": stats["dt"],
+                           "cfl_dt": stats.get("cfl_dt", math.nan),
+                           "max_speed": stats.get("max_speed", math.nan)}
+    stage_ns = stats.get("stage_ns", {})
+    for stage, column in zip(STAGES + OPTIONAL_STAGES, STAGE_COLUMNS):
+        row[column] = stage_ns[stage] / 1e6 if stage in stage_ns else math.nan
+    row["total_ms"] = stats["total_ns"] / 1e6
+    for key in ("pressure_iterations", "pressure_residual", "dc_triggered", "dc_cells_over",
+                "dc_solve_cells", "dc_iterations", "dc_residual", "viscosity_iterations"):
+        row[key] = stats.get(key, math.nan)
+    row["dc_triggered"] = int(bool(row["dc_triggered"]))
+    return row
+
+
+class RunRecorder:
+    """Accumulates one run's rows and (re)writes every file of its folder atomically."""
+
+    def __init__(self, folder: Path, loaded: LoadedCase, solver_info: dict[str, Any],
+                 threads: int | None):
+        self.folder = folder
+        self.loaded = loaded
+        self.case = loaded.case
+        self.metrics_rows: list[dict[str, Any]] = []
+        self.step_rows: list[dict[str, Any]] = []
+        self.histogram_rows: list[dict[str, Any]] = []
+        self.series = output.PvdSeries(folder / "series.pvd")
+        self.initial_volume: float | None = None
+        self.dc_steps = 0
+        self.started = _time.perf_counter()
+        self.header = self._header(solver_info, threads)
+        output.write_json(folder / "case.json", self.case.model_dump(mode="json", by_alias=True))
+
+    def _header(self, solver_info: dict[str, Any], threads: int | None) -> dict[str, Any]:
+        return {
+            "summary_version": SUMMARY_VERSION,
+            "case": self.case.name,
+            "case_path": str(self.loaded.path),
+            "case_hash": self.loaded.hash,
+            "case_files": self.loaded.file_hashes(),
+            "overrides": list(self.loaded.overrides),
+            "seed": self.case.seed,
+            "solver": solver_info,
+            "threads": threads,
+            "provenance": provenance.collect(threads),
+        }
+
+    def add_steps(self, stats: list[StepStats]) -> None:
+        for s in stats:
+            self.step_rows.append(step_row(s))
+            self.dc_steps += int(bool(s.get("dc_triggered", False)))
+
+    def add_output(self, time: float, step: int, views: metrics.Views, interval_ms: list[float]) -> None:
+        """Measure the state at an output time, write its VTK files, rewrite the tables."""
+        measured = metrics.measure(self.case, views, self.initial_volume, after_step=step > 0)
+        if self.initial_volume is None:
+            self.initial_volume = measured.row["volume"]
+        row = {"time": time, "step": step, **measured.row, "density_correction_steps": self.dc_steps,
+               "wall_ms_median": statistics.median(interval_ms) if interval_ms else math.nan}
+        self.metrics_rows.append(row)
+        for lo, hi, count in zip(metrics.HISTOGRAM_EDGES[:-1], metrics.HISTOGRAM_EDGES[1:], measured.histogram):
+            self.histogram_rows.append({"time": time, "step": step, "bin_lo": lo, "bin_hi": hi, "count": int(count)})
+        self._write_vtk(len(self.metrics_rows) - 1, time, views)
+        self.write_tables()
+
+    def _write_vtk(self, index: int, time: float, views: metrics.Views) -> None:
+        files = []
+        if self.case.output.particles:
+            name = f"particles_{index:05d}.vtu"
+            ids = views.particle_ids if views.particle_ids is not None else np.arange(len(views.positions))
+            point_data = {"velocity": np.asarray(views.velocities, dtype=np.float32),
+                          "id": np.asarray(ids, dtype=np.int64)}
+            output.write_particles_vtu(self.folder / name, views.positions, point_data)
+            files.append(name)
+        if self.case.output.grid:
+            name = f"grid_{index:05d}.vti"
+            output.write_image_vti(self.folder / name, metrics.grid_fields(self.case, views), self.case.cell_size)
+            files.append(name)
+        if files:
+            self.series.add(time, files)
+
+    def metrics_frame(self) -> pd.DataFrame:
+        gauges = [metrics.gauge_column(x) for x in self.case.measurements.gauges]
+        columns = list(METRICS_COLUMNS)
+        at = columns.index("column_height") + 1
+        columns[at:at] = gauges
+        extra = [c for c in (self.metrics_rows[0] if self.metrics_rows else {}) if c not in columns]
+        return pd.DataFrame(self.metrics_rows, columns=columns + extra)
+
+    def write_tables(self) -> None:
+        output.write_csv(self.folder / "metrics.csv", self.metrics_frame())
+        steps_columns = ["step", "time", "dt", "cfl_dt", "max_speed", *STAGE_COLUMNS, "total_ms",
+                         "pressure_iterations", "pressure_residual", "dc_triggered", "dc_cells_over",
+                         "dc_solve_cells", "dc_iterations", "dc_residual", "viscosity_iterations"]
+        output.write_csv(self.folder / "steps.csv", pd.DataFrame(self.step_rows, columns=steps_columns))
+        output.write_csv(self.folder / "density_histogram.csv",
+                         pd.DataFrame(self.histogram_rows, columns=["time", "step", "bin_lo", "bin_hi", "count"]))
+
+    def write_summary(self, status: str, results: list[checks_mod.CheckResult], error: str | None) -> dict:
+        final = self.metrics_rows[-1] if self.metrics_rows else {}
+        summary = {
+            **self.header,
+            "status": status,
+            "error": error,
+            "wall_time_s": _time.perf_counter() - self.started,
+            "steps": self.step_rows[-1]["step"] if self.step_rows else 0,
+            "sim_time": final.get("time", 0.0),
+            "final_metrics": final,
+            "checks": [r.as_dict() for r in results],
+            "checks_passed": checks_mod.all_passed(results),
+        }
+        output.write_json(self.folder / "summary.json", summary)
+        return summary
+
+
+def _solver_info(solver: Any, name: str) -> dict[str, Any]:
+    return {"name": getattr(solver, "name", name), "version": getattr(solver, "version", None),
+            "precision": getattr(solver, "precision", None), "threads": getattr(solver, "threads", None)}
+
+
+def _advance(solver: Any, target: float, case: Case, taken: list[StepStats],
+             on_step: StepHook | None) -> bool:
+    """Step until the solver reaches `target`, appending to `taken`; False if max_steps stopped it."""
+    tolerance = 1e-9 * case.time.output_every
+    max_steps = case.time.max_steps
+    while solver.time < target - tolerance:
+        if max_steps is not None and solver.steps >= max_steps:
+            return False
+        before = solver.time
+        stats = solver.step()
+        taken.append(stats)
+        if not stats["time"] > before:
+            raise RuntimeError(f"the solver did not advance (time {before} s, dt {stats['dt']} s)")
+        if on_step is not None:
+            on_step(stats)
+    return True
+
+
+def _simulate(solver: Any, recorder: RunRecorder, on_step: StepHook | None) -> None:
+    """The output loop: step to each output time, record the steps, measure and write."""
+    case = recorder.case
+    recorder.add_output(0.0, 0, metrics.Views.of(solver), [])
+    for target in output_times(case):
+        taken: list[StepStats] = []
+        try:
+            finished = _advance(solver, target, case, taken, on_step)
+        finally:
+            recorder.add_steps(taken)  # kept even when the interval ends in Ctrl-C or a crash
+        if taken:
+            ms = [s["total_ns"] / 1e6 for s in taken]
+            recorder.add_output(solver.time, solver.steps, metrics.Views.of(solver), ms)
+        if not finished:
+            return
+
+
+def run_case(loaded: LoadedCase, solver_name: str, out_root: str | Path = "runs", *,
+             threads: int | None = None, overwrite: bool = False, on_step: StepHook | None = None,
+             solver_factory: SolverFactory = make_solver) -> RunResult:
+    """Run `loaded` on `solver_name`; raises output.RunFolderExists before anything runs."""
+    case = loaded.case
+    folder = output.prepare_run_folder(run_folder(out_root, case, solver_name), overwrite)
+    recorder = RunRecorder(folder, loaded, {"name": solver_name}, threads)
+    status, error = "completed", None
+    try:
+        solver = solver_factory(solver_name, case, seed_particles(case), threads=threads)
+        recorder.header["solver"] = _solver_info(solver, solver_name)
+        _simulate(solver, recorder, on_step)
+    except KeyboardInterrupt:
+        status, error = "interrupted", "interrupted by the user (Ctrl-C)"
+    except Exception as exc:  # a solver failure is a broken run (exit 2), recorded in the summary
+        status, error = "crashed", f"{type(exc).__name__}: {exc}"
+        output.write_text(folder / "error.txt", traceback.format_exc())
+    if status != "completed":
+        recorder.write_tables()  # steps taken since the last output are kept too
+    results = checks_mod.evaluate_checks(case, recorder.metrics_frame(), folder)
+    summary = recorder.write_summary(status, results, error)
+    return RunResult(solver_name, folder, status, results, summary, error)
