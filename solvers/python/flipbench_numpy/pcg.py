@@ -1,0 +1,165 @@
+"""Preconditioned conjugate gradient on 7-point stencil matrices (float64).
+
+Semantics of docs/method.md stage 5, shared by the pressure, density and
+viscosity solves: start from x = 0; stop when ||r||_2 <= tol * ||b||_2 (the
+recursively updated residual) or after `max_iterations`; ||b|| = 0 gives
+x = 0 in 0 iterations; the reported residual is ||b - A x|| / ||b||
+recomputed from the final iterate.
+
+Preconditioner: MIC(0) (tau = 0.97, safety sigma = 0.25) or IC(0) (tau = 0)
+in the lexicographic order of `grid.flat_index` (Bridson, "Fluid Simulation
+for Computer Graphics", 2nd ed., sec. 5.5). The factor's diagonal is a
+recurrence along that order; each cell depends only on its -x, -y, -z
+neighbours, so it is computed one hyperplane i+j+k = s at a time. The
+triangular solves use SuperLU on the (already triangular) factor with the
+natural ordering, which does no fill-in and no pivoting.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .grid import flat_index, flatten
+
+MIC_TAU = {"mic0": 0.97, "ic0": 0.0}
+MIC_SAFETY = 0.25
+
+
+@dataclass
+class StencilMatrix:
+    """Symmetric matrix on the unknowns of a box-shaped array.
+
+    `diag[i]` is A_ii; `off[a][i]` is A_{i, i+e_a} (0 where either end is not
+    an unknown). All arrays have the box's 3D shape.
+    """
+
+    unknown: np.ndarray
+    diag: np.ndarray
+    off: tuple[np.ndarray, np.ndarray, np.ndarray]
+
+    @property
+    def shape(self):
+        return self.unknown.shape
+
+    def unknown_cells(self) -> np.ndarray:
+        """Flat indices of the unknowns, ascending (the elimination order)."""
+        return np.flatnonzero(flatten(self.unknown))
+
+    def to_csr(self, cells: np.ndarray) -> sp.csr_matrix:
+        size = int(np.prod(self.shape))
+        rank = np.full(size, -1, dtype=np.int64)
+        rank[cells] = np.arange(len(cells))
+        rows, cols, vals = [np.arange(len(cells))], [np.arange(len(cells))], [flatten(self.diag)[cells]]
+        for axis in range(3):
+            coefficient = flatten(self.off[axis])
+            lower = np.flatnonzero(coefficient)
+            upper = lower + _stride(self.shape, axis)
+            for a, b in ((lower, upper), (upper, lower)):
+                rows.append(rank[a])
+                cols.append(rank[b])
+                vals.append(coefficient[lower])
+        n = len(cells)
+        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+
+
+def _stride(shape, axis: int) -> int:
+    unit = [0, 0, 0]
+    unit[axis] = 1
+    return int(flat_index(shape, *unit))
+
+
+@lru_cache(maxsize=16)
+def _hyperplanes(shape) -> list[tuple[np.ndarray, list[np.ndarray]]]:
+    """Cells on each plane i+j+k = s and their -x, -y, -z neighbours (`size` = none)."""
+    size = int(np.prod(shape))
+    ijk = np.unravel_index(np.arange(size), shape, order="F")
+    level = ijk[0] + ijk[1] + ijk[2]
+    order = np.argsort(level, kind="stable")
+    bounds = np.searchsorted(level[order], np.arange(sum(shape) - 1))
+    planes = []
+    for cells in np.split(order, bounds[1:]):
+        below = [np.where(ijk[a][cells] > 0, cells - _stride(shape, a), size) for a in range(3)]
+        planes.append((cells, below))
+    return planes
+
+
+def mic0_inverse_diagonal(matrix: StencilMatrix, tau: float) -> np.ndarray:
+    """Flat 1/E of the MIC(0) factor (Bridson's `precon`), 0 off the unknowns."""
+    size = int(np.prod(matrix.shape))
+    pad = lambda a: np.append(flatten(a), 0.0)  # noqa: E731 - index `size` reads 0
+    diag, off = pad(matrix.diag), [pad(o) for o in matrix.off]
+    precon = np.zeros(size + 1)
+    unknown = np.append(flatten(matrix.unknown), False)
+    for cells, below in _hyperplanes(matrix.shape):
+        e = diag[cells].copy()
+        for a in range(3):
+            n = below[a]
+            ap = off[a][n] * precon[n]
+            others = sum(off[b][n] for b in range(3) if b != a)
+            e -= ap * ap + tau * off[a][n] * others * precon[n] ** 2
+        e = np.where(e < MIC_SAFETY * diag[cells], diag[cells], e)
+        precon[cells] = np.where(unknown[cells], 1.0 / np.sqrt(np.where(e > 0, e, 1.0)), 0.0)
+    return precon[:size]
+
+
+def make_preconditioner(matrix: StencilMatrix, csr: sp.csr_matrix, cells: np.ndarray, kind: str):
+    """z = M^-1 r for M = L L^T, L = F E^-1 + E (F the strict lower part of A)."""
+    if kind == "none" or csr.shape[0] == 0:
+        return lambda r: r
+    precon = mic0_inverse_diagonal(matrix, MIC_TAU[kind])[cells]
+    factor = sp.tril(csr, k=-1, format="csc") @ sp.diags(precon) + sp.diags(1.0 / precon)
+    lu = spla.splu(sp.csc_matrix(factor), permc_spec="NATURAL", diag_pivot_thresh=0.0)
+    return lambda r: lu.solve(lu.solve(r), trans="T")
+
+
+@dataclass
+class SolveResult:
+    x: np.ndarray  # on the unknowns, in `cells` order
+    iterations: int
+    residual: float  # ||b - A x|| / ||b|| from the final iterate
+
+
+def pcg(csr, b: np.ndarray, precondition, tolerance: float, max_iterations: int) -> SolveResult:
+    """Conjugate gradient with the stopping rule of docs/method.md stage 5."""
+    x = np.zeros_like(b)
+    b_norm = float(np.linalg.norm(b))
+    if b_norm == 0.0:
+        return SolveResult(x, 0, 0.0)
+    r = b.copy()
+    z = precondition(r)
+    p = z.copy()
+    rz = float(r @ z)
+    iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
+        ap = csr @ p
+        alpha = rz / float(p @ ap)
+        x += alpha * p
+        r -= alpha * ap
+        if np.linalg.norm(r) <= tolerance * b_norm:
+            break
+        z = precondition(r)
+        rz_new = float(r @ z)
+        p = z + (rz_new / rz) * p
+        rz = rz_new
+    residual = float(np.linalg.norm(b - csr @ x)) / b_norm
+    return SolveResult(x, iterations, residual)
+
+
+def solve(matrix: StencilMatrix, rhs: np.ndarray, settings) -> tuple[np.ndarray, SolveResult]:
+    """Solve A x = rhs on the unknowns; returns x as a 3D array (0 elsewhere).
+
+    `settings` is a schema `Solve` (tolerance, max_iterations, preconditioner).
+    """
+    cells = matrix.unknown_cells()
+    csr = matrix.to_csr(cells)
+    precondition = make_preconditioner(matrix, csr, cells, settings.preconditioner)
+    result = pcg(csr, flatten(rhs)[cells], precondition, settings.tolerance, settings.max_iterations)
+    full = np.zeros(rhs.size)
+    full[cells] = result.x
+    return full.reshape(rhs.shape, order="F"), result

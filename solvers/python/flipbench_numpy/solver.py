@@ -1,0 +1,195 @@
+"""NumpySolver: the step of DESIGN.md as a list of stage functions.
+
+Precision: float64 throughout (particles and grid); the harness's float32
+initial particles are converted once at construction. Particles are never
+reordered, so `particle_ids` is the identity.
+"""
+
+from __future__ import annotations
+
+import time as _clock
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import advection, density, extrapolation, pressure, transfer, viscosity
+from .grid import Grid
+from .timestep import StepSize, choose_step
+
+VERSION = "0.1.0"
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.flags.writeable = False
+    return view
+
+
+@dataclass
+class StepContext:
+    """What the stages of one step share: its size and per-step caches."""
+
+    size: StepSize
+    stats: dict = field(default_factory=dict)
+    face_stencils: list | None = None  # at the positions P2G used (also G2P's)
+
+    @property
+    def dt(self) -> float:
+        return self.size.dt
+
+
+class NumpySolver:
+    """The method of docs/method.md in vectorized NumPy (SolverProtocol)."""
+
+    name = "python"
+    version = VERSION
+    precision = "float64"
+
+    def __init__(self, case, particles, threads: int | None = None):
+        self.case = case
+        self.grid = Grid(case)
+        self.threads = threads  # NumPy runs single-threaded here; accepted for the interface
+        self._x = np.array(particles.positions, dtype=np.float64)
+        self._v = np.array(particles.velocities, dtype=np.float64)
+        self._ids = np.arange(len(self._x), dtype=np.int64)
+        self._c = np.zeros((len(self._x), 3, 3)) if case.transfer.scheme == "apic" else None
+        self._time, self._steps = 0.0, 0
+        self._estimate = density.DensityEstimate(np.zeros(self.grid.cells), np.zeros(self.grid.cells, np.int64))
+        self._cell_type = self.grid.cell_types(self._estimate.counts)
+        self._faces = [np.zeros(s) for s in self.grid.face_shapes]
+        self._pressure = np.zeros(self.grid.cells) if case.has("pressure") else None
+        self._context: StepContext | None = None
+        self._stages = self._enabled_stages()
+
+    def _enabled_stages(self):
+        """The eight stages of DESIGN.md in order; a stage whose effect is off is not listed."""
+        has = self.case.has
+        stages = [
+            ("density_estimate", self._density_estimate),
+            ("density_correction", self._density_correction) if has("density_correction") else None,
+            ("p2g", self._p2g),
+            ("forces", self._forces) if has("gravity") else None,
+            ("viscosity", self._viscosity) if has("viscosity") else None,
+            ("pressure", self._pressure_projection) if has("pressure") else None,
+            ("extrapolate", self._extrapolate),
+            ("g2p", self._g2p),
+            ("advect", self._advect),
+        ]
+        return [stage for stage in stages if stage is not None]
+
+    # ------------------------------------------------------------------ stages
+    def _density_estimate(self, ctx: StepContext) -> None:
+        """Stage 1: rho/rho0, N_i and the cell types from the unmoved particles."""
+        self._estimate = density.estimate_density(self.grid, self._x, self.case.particles_per_cell)
+        self._cell_type = self.grid.cell_types(self._estimate.counts)
+        self._fluid_faces = self.grid.fluid_adjacent_faces(self._cell_type)
+
+    def _density_correction(self, ctx: StepContext) -> None:
+        """Stage 2: off / always / adaptive (thesis eq. 17 threshold), global or local."""
+        settings = self.case.density_correction
+        triggered = density.over_threshold(self._estimate, self._cell_type, settings, self.case.particles_per_cell)
+        over = int(triggered.sum())
+        runs = settings.mode == "always" or (settings.mode == "adaptive" and over > 0)
+        ctx.stats.update(dc_cells_over=over, dc_triggered=runs)
+        if runs:
+            result = density.correct_density(self.grid, self._x, self._estimate, self._cell_type, triggered, settings)
+            ctx.stats.update(dc_solve_cells=result.solve_cells, dc_iterations=result.iterations,
+                             dc_residual=result.residual)
+
+    def _p2g(self, ctx: StepContext) -> None:
+        """Stage 3: splat velocities to faces; keep u_old and the weight sums."""
+        ctx.face_stencils = transfer.face_stencils(self._x, self.grid)
+        self._faces, self._weight_sums = transfer.particles_to_grid(ctx.face_stencils, self._x, self._v, self._c)
+        self._old_faces = [face.copy() for face in self._faces]
+
+    def _forces(self, ctx: StepContext) -> None:
+        """Stage 4: v += g dt on fluid-adjacent faces."""
+        for axis, g in enumerate(self.case.physics.gravity):
+            self._faces[axis][self._fluid_faces[axis]] += g * ctx.dt
+
+    def _viscosity(self, ctx: StepContext) -> None:
+        """Stage 5, optional part: grid diffusion before the projection."""
+        physics = self.case.physics
+        ctx.stats["viscosity_iterations"] = viscosity.apply_viscosity(
+            self.grid, self._faces, self._fluid_faces, physics.viscosity, ctx.dt, self.case.viscosity_solver)
+
+    def _pressure_projection(self, ctx: StepContext) -> None:
+        """Stage 5: MIC(0)-PCG pressure solve and gradient subtraction."""
+        self._pressure, result = pressure.project(
+            self.grid, self._faces, self._cell_type, self._fluid_faces, ctx.dt,
+            self.case.physics.density, self.case.pressure)
+        ctx.stats.update(pressure_iterations=result.iterations, pressure_residual=result.residual)
+
+    def _extrapolate(self, ctx: StepContext) -> None:
+        """Stage 6: two layers into air; solid faces zeroed (also without `pressure`)."""
+        extrapolation.extrapolate(self.grid, self._faces, self._old_faces, self._weight_sums, self._fluid_faces)
+
+    def _g2p(self, ctx: StepContext) -> None:
+        """Stage 7: PIC / FLIP (eq. 29) / APIC back to the particles."""
+        scheme = self.case.transfer
+        new_v = transfer.grid_to_particles(
+            ctx.face_stencils, self._faces, self._old_faces, self._v, scheme.scheme, scheme.flip_ratio)
+        if self._c is not None:
+            self._c = transfer.apic_affine(ctx.face_stencils, self._faces)
+        self._v = new_v
+
+    def _advect(self, ctx: StepContext) -> None:
+        """Stage 8: euler or rk2, then back inside the domain and out of solids."""
+        advection.advect(self.grid, self._x, self._v, self._faces, ctx.dt, self.case.advection, ctx.face_stencils)
+
+    # ------------------------------------------------------------------ stepping
+    def _empty_stats(self, size: StepSize) -> dict:
+        return dict(step=self._steps + 1, time=size.landing_time, dt=size.dt, stage_ns={}, total_ns=0,
+                    pressure_iterations=0, pressure_residual=0.0, dc_triggered=False, dc_cells_over=0,
+                    dc_solve_cells=0, dc_iterations=0, dc_residual=0.0, viscosity_iterations=0,
+                    max_speed=size.max_speed, cfl_dt=size.cfl_dt)
+
+    def _step(self, stop: float | None = None) -> dict:
+        size = choose_step(self._v, self.grid.h, self._time, self.case.time, stop)
+        ctx = StepContext(size=size, stats=self._empty_stats(size))
+        start = _clock.perf_counter_ns()
+        for name, stage in self._stages:
+            begin = _clock.perf_counter_ns()
+            stage(ctx)
+            ctx.stats["stage_ns"][name] = _clock.perf_counter_ns() - begin
+        ctx.stats["total_ns"] = _clock.perf_counter_ns() - start
+        self._time, self._steps = size.landing_time, self._steps + 1
+        self._context = ctx
+        return ctx.stats
+
+    def step(self) -> dict:
+        """Advance one CFL step (never past the next output time)."""
+        return self._step()
+
+    def advance_to(self, t: float) -> list[dict]:
+        """Step until `time == t` (the last step is shortened to land on t)."""
+        records = []
+        while self._time < t:
+            records.append(self._step(stop=t))
+        return records
+
+    def run_stage(self, name: str) -> int:
+        """Re-run one stage on the current state (after a step); its wall time in ns."""
+        stages = dict(self._stages)
+        if self._context is None or name not in stages:
+            raise ValueError(f"stage {name!r} cannot run now (enabled: {', '.join(stages)}; step first)")
+        begin = _clock.perf_counter_ns()
+        stages[name](self._context)
+        return _clock.perf_counter_ns() - begin
+
+    # ------------------------------------------------------------------ views
+    time = property(lambda self: self._time)
+    steps = property(lambda self: self._steps)
+    positions = property(lambda self: _read_only(self._x))
+    velocities = property(lambda self: _read_only(self._v))
+    particle_ids = property(lambda self: _read_only(self._ids))
+    density = property(lambda self: _read_only(self._estimate.ratio))
+    cell_type = property(lambda self: _read_only(self._cell_type))
+    u = property(lambda self: _read_only(self._faces[0]))
+    v = property(lambda self: _read_only(self._faces[1]))
+    w = property(lambda self: _read_only(self._faces[2]))
+
+    @property
+    def pressure(self) -> np.ndarray:
+        """p [Pa] from the last projection (zeros without the `pressure` effect)."""
+        return _read_only(self._pressure if self._pressure is not None else np.zeros(self.grid.cells))
