@@ -13,6 +13,7 @@ The folder layout and every column are documented in docs/run-folder.md.
 
 from __future__ import annotations
 
+import importlib
 import math
 import statistics
 import time as _time
@@ -230,6 +231,33 @@ def _simulate(solver: Any, recorder: RunRecorder, on_step: StepHook | None) -> N
             recorder.add_output(solver.time, solver.steps, metrics.Views.of(solver), ms)
         if not finished:
             return
+
+
+#: Where each solver's class lives, to say "not available" before anything runs.
+SOLVER_MODULES = {"cpp": ("flipbench.cpp_solver", "CppSolver"), "python": ("flipbench_numpy", "NumpySolver")}
+
+
+def solver_problem(name: str) -> str | None:
+    """Why solver `name` cannot be built here (not importable), or None."""
+    if name not in SOLVER_MODULES:
+        return f"unknown solver {name!r} (allowed: {', '.join(SOLVER_MODULES)})"
+    module, cls = SOLVER_MODULES[name]
+    try:
+        found = getattr(importlib.import_module(module), cls, None)
+    except ImportError as exc:
+        return f"solver {name!r} is not available: {exc}"
+    return None if found is not None else f"solver {name!r} is not available: {module} has no {cls}"
+
+
+def preflight(case: Case, name: str, out_root: str | Path, overwrite: bool) -> str | None:
+    """One line saying why `run_case` would refuse to start, or None (nothing is written)."""
+    problem = solver_problem(name)
+    if problem:
+        return problem
+    folder = run_folder(out_root, case, name)
+    if folder.exists() and not (folder.is_dir() and not any(folder.iterdir())) and not overwrite:
+        return f"{folder} already holds a run (pass --overwrite to replace it)"
+    return None
 
 
 def run_case(loaded: LoadedCase, solver_name: str, out_root: str | Path = "runs", *,
