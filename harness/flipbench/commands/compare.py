@@ -1,0 +1,45 @@
+"""`flipbench compare RUN_A RUN_B`: the difference per metric of two run folders.
+
+Rows are aligned by output time. Writes compare.csv and compare.json to
+--out (default: the current folder). Exit 0 when every metric with a
+tolerance is within it, 1 when one exceeds it, 2 for unreadable runs or bad
+tolerances. Default tolerances: RUN_A's case `checks.compare`.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from .. import compare
+from ..cli import EXIT_BAD_INPUT, EXIT_FAIL, EXIT_OK
+
+
+def register(sub) -> None:
+    p = sub.add_parser("compare", help="compare two run folders metric by metric", description=__doc__)
+    p.add_argument("run_a", metavar="RUN_A", help="a run folder, e.g. runs/dam_break_2d/cpp")
+    p.add_argument("run_b", metavar="RUN_B", help="the other run folder, e.g. runs/dam_break_2d/python")
+    p.add_argument("--tol", action="append", default=[], metavar="COLUMN=VALUE",
+                   help="absolute tolerance for a metrics.csv column (repeatable; overrides the case)")
+    p.add_argument("--out", default=".", metavar="DIR", help="where compare.csv/.json go (default: .)")
+    p.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    try:
+        tolerances = compare.parse_tolerances(args.tol)
+        comparison = compare.compare_runs(args.run_a, args.run_b, tolerances)
+    except compare.CompareError as exc:
+        print(f"flipbench compare: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    hash_a = comparison.a.summary.get("case_hash")
+    hash_b = comparison.b.summary.get("case_hash")
+    print(f"{comparison.a.folder} vs {comparison.b.folder}: {comparison.times} output times aligned"
+          + (f" ({comparison.only_a} only in A, {comparison.only_b} only in B)"
+             if comparison.only_a or comparison.only_b else ""))
+    if hash_a and hash_b and hash_a != hash_b:
+        print(f"  note: different cases (hash {hash_a[:12]} vs {hash_b[:12]})")
+    print(compare.format_table(comparison))
+    csv_path, json_path = compare.write_comparison(comparison, args.out)
+    verdict = "all within tolerance" if comparison.passed else "some metric exceeds its tolerance"
+    print(f"{verdict}; wrote {csv_path} and {json_path}")
+    return EXIT_OK if comparison.passed else EXIT_FAIL
