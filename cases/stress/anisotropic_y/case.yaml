@@ -1,0 +1,22 @@
+# Stress: a tall tube one cell wide, 64 cells high.
+schema: 1
+name: stress_anisotropic_y
+description: A 1x64x1 tube; a water column released at the top falls 0.48 m and lands on the floor
+domain: {size: [0.01, 0.64, 0.01], cells: [1, 64, 1]}           # h = 1 cm
+fluid:
+  - box: {min: [0, 0.48, 0], max: [0.01, 0.64, 0.01]}
+particles_per_cell: 8
+seed: 1
+physics: {gravity: [0, -9.81, 0], density: 1000, viscosity: 0}
+effects: [gravity, pressure]
+transfer: {scheme: flip, flip_ratio: 0.95}
+advection: rk2
+density_correction: {mode: off}
+pressure: {tolerance: 1.0e-6, max_iterations: 500}
+time: {end: 1.0, cfl: 1.0, dt_max: 0.005, output_every: 0.005, max_steps: 100}   # lands near step 65
+output: {particles: false, grid: false}
+solvers: [cpp, python]
+checks:
+  particle_count: exact
+  volume_drift_max: 1.0
+  energy_growth_max: 0.01
