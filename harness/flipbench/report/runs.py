@@ -1,0 +1,171 @@
+"""In-memory runs for reports: step a solver, keep its StepStats and the metrics at sample times.
+
+`TimedRun` advances one step per call so that several runs (the modes of the
+threshold report) can be interleaved step by step. Metrics come from
+metrics.measure (defined once there); step rows from runner.step_row; step
+times are the solver's own StepStats.total_ns, so measuring between steps
+costs the timings nothing.
+
+`measure_point` is the sweep's point function: a normal run-loop run
+(runner.run_case, without VTK files) in a temporary folder, reduced to the
+scalars the accuracy-vs-cost report plots.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from .. import metrics
+from ..cases import LoadedCase, load_case
+from ..runner import step_row
+from ..seeding import seed_particles
+from ..solver_api import make_solver
+
+SolverFactory = Callable[..., Any]
+
+
+@dataclass
+class Sample:
+    """The metrics of one state (time, step, every metrics.measure column) and its histogram."""
+
+    row: dict[str, float]
+    histogram: np.ndarray
+
+
+@dataclass
+class RunRecord:
+    solver: str
+    solver_version: str
+    threads: int | None
+    steps: list[dict[str, Any]] = field(default_factory=list)  # runner.step_row rows
+    stage_ns: list[dict[str, int]] = field(default_factory=list)  # per step, stages that ran
+    samples: list[Sample] = field(default_factory=list)
+
+    @property
+    def total_ms(self) -> list[float]:
+        return [row["total_ms"] for row in self.steps]
+
+    @property
+    def triggered_share(self) -> float:
+        if not self.steps:
+            return math.nan
+        return sum(int(row["dc_triggered"]) for row in self.steps) / len(self.steps)
+
+    def worst(self, column: str, absolute: bool = False) -> float:
+        """Largest value of a metric over the samples after t = 0 (NaN-aware)."""
+        values = np.array([s.row.get(column, math.nan) for s in self.samples[1:]], dtype=np.float64)
+        values = np.abs(values) if absolute else values
+        finite = values[np.isfinite(values)]
+        return float(finite.max()) if finite.size else math.nan
+
+
+class TimedRun:
+    """One solver on one case, stepped until `time.end`, sampled every `sample_every` seconds."""
+
+    def __init__(self, loaded: LoadedCase, solver_name: str, threads: int | None = None,
+                 sample_every: float | None = None, factory: SolverFactory = make_solver):
+        self.case = loaded.case
+        self.solver = factory(solver_name, self.case, seed_particles(self.case), threads=threads)
+        self.record = RunRecord(solver_name, str(getattr(self.solver, "version", "unknown")), threads)
+        self.sample_every = sample_every or self.case.time.output_every
+        self.next_sample = self.sample_every
+        self.initial_volume: float | None = None
+        self._sample(after_step=False)
+
+    @property
+    def finished(self) -> bool:
+        t = self.case.time
+        if t.max_steps is not None and self.solver.steps >= t.max_steps:
+            return True
+        return self.solver.time >= t.end - 1e-9 * t.output_every
+
+    def step(self) -> None:
+        """Take one step (the caller checks `finished` first); sample when a sample time is reached."""
+        stats = self.solver.step()
+        self.record.steps.append(step_row(stats))
+        self.record.stage_ns.append(dict(stats.get("stage_ns", {})))
+        tolerance = 1e-9 * self.case.time.output_every
+        if self.solver.time >= self.next_sample - tolerance or self.finished:
+            self._sample(after_step=True)
+            while self.next_sample <= self.solver.time + tolerance:
+                self.next_sample += self.sample_every
+
+    def run(self) -> RunRecord:
+        while not self.finished:
+            self.step()
+        return self.record
+
+    def _sample(self, after_step: bool) -> None:
+        measured = metrics.measure(self.case, metrics.Views.of(self.solver), self.initial_volume, after_step)
+        if self.initial_volume is None:
+            self.initial_volume = measured.row["volume"]
+        row = {"time": float(self.solver.time), "step": int(self.solver.steps), **measured.row}
+        self.record.samples.append(Sample(row, measured.histogram))
+
+
+def stage_medians_ms(record: RunRecord, warmup: int = 0) -> dict[str, float]:
+    """Median ms per stage over the steps after `warmup`; a stage that never ran is absent."""
+    rows = record.stage_ns[warmup:] if len(record.stage_ns) > warmup else record.stage_ns
+    stages = {name for row in rows for name in row}
+    return {name: float(np.median([row[name] for row in rows if name in row])) / 1e6 for name in sorted(stages)}
+
+
+# --------------------------------------------------------------------------- sweep points
+
+
+def _validation_errors(loaded: LoadedCase, folder) -> dict[str, float]:
+    """Errors against the references (validation module); {} where it offers none for this case."""
+    try:
+        from ..references import errors_for_run  # the validation engineer's entry point
+    except ImportError:
+        return {}
+    return dict(errors_for_run(loaded.case, folder))
+
+
+def measure_point(case_path: str, solver: str, overrides: list[str], threads: int | None) -> dict:
+    """Run the case through the run loop (no VTK output) and return the sweep's scalars."""
+    from ..runner import run_case
+
+    quiet = ["output.particles=false", "output.grid=false"]
+    loaded = load_case(case_path, list(overrides) + quiet)
+    with tempfile.TemporaryDirectory(prefix="flipbench-point-") as tmp:
+        result = run_case(loaded, solver, tmp, threads=threads)
+        if result.status != "completed":
+            raise RuntimeError(f"{loaded.case.name} on {solver} {result.status}: {result.error}")
+        import pandas as pd
+
+        folder = result.folder
+        frame = pd.read_csv(folder / "metrics.csv")
+        steps = pd.read_csv(folder / "steps.csv")
+        errors = _validation_errors(loaded, folder)
+    return point_scalars(loaded, result.summary, frame, steps, errors)
+
+
+def point_scalars(loaded: LoadedCase, summary: dict, frame, steps, errors: dict[str, float]) -> dict:
+    """The accuracy-vs-cost columns of one finished run."""
+    sim_time = float(frame["time"].iloc[-1]) if len(frame) else 0.0
+    step_s = float(steps["total_ms"].sum()) / 1e3 if len(steps) else math.nan
+    after = frame.iloc[1:] if len(frame) > 1 else frame
+    scalars = {
+        "case": loaded.case.name,
+        "case_hash": loaded.hash,
+        "solver_version": (summary.get("solver") or {}).get("version"),
+        "particles": int(frame["particles"].iloc[0]) if len(frame) else 0,
+        "steps": int(len(steps)),
+        "sim_time": sim_time,
+        "wall_s_per_sim_s": step_s / sim_time if sim_time > 0 else math.nan,
+        "ms_per_step_median": float(steps["total_ms"].median()) if len(steps) else math.nan,
+        "volume_drift_abs_max": float(after["volume_drift"].abs().max()),
+        "volume_drift_final": float(frame["volume_drift"].iloc[-1]),
+        "rho_max": float(after["rho_max"].max()),
+        "div_linf_norm_max": float(after["div_linf_norm"].max()) if "div_linf_norm" in after else math.nan,
+        "dc_share": float(steps["dc_triggered"].mean()) if len(steps) else math.nan,
+        "checks_passed": bool(summary.get("checks_passed", False)),
+    }
+    scalars.update({f"err_{k}": float(v) for k, v in errors.items()})
+    return scalars

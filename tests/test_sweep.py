@@ -1,0 +1,189 @@
+"""The sweep engine: expansion of axes, cache keys, resume after interruption, local pool and Dask."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from flipbench.sweep import Point, SweepError, load_sweep, run_points, run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE = ROOT / "cases" / "dam_break_2d"
+
+
+def fake_point(point: Point) -> dict:
+    """Stands in for a simulation: a number that depends on the overrides, and who computed it."""
+    return {"n_overrides": len(point.overrides), "pid": os.getpid(),
+            "value": sum(len(s) for s in point.overrides)}
+
+
+def fake_version(solver: str) -> str:
+    return f"{solver}-test-1"
+
+
+class Interrupt:
+    """A point function that is interrupted (Ctrl-C) at its `at`-th call."""
+
+    def __init__(self, at: int):
+        self.at, self.calls = at, 0
+
+    def __call__(self, point: Point) -> dict:
+        self.calls += 1
+        if self.calls == self.at:
+            raise KeyboardInterrupt
+        return fake_point(point)
+
+
+def write_sweep(tmp_path: Path, design: str = "grid", extra: str = "") -> Path:
+    text = f"""
+sweep: 1
+name: tiny
+studies:
+  - name: dam
+    case: {CASE}
+    solvers: [cpp, python]
+    set: [time.end=0.05]
+    design: {design}
+    axes:
+      transfer.scheme: [flip, pic, apic]
+      resolution:
+        - [domain.refine=0.5]
+        - [domain.refine=0.25, particles_per_cell=4]
+{extra}"""
+    path = tmp_path / "tiny.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_grid_design_makes_every_combination_per_solver(tmp_path):
+    sweep = load_sweep(write_sweep(tmp_path))
+    assert len(sweep.points) == 3 * 2 * 2
+    labels = {(p.solver, p.label_dict["transfer.scheme"], p.label_dict["resolution"]) for p in sweep.points}
+    assert len(labels) == 12
+    apic = next(p for p in sweep.points if p.label_dict["transfer.scheme"] == "apic")
+    assert apic.overrides[0] == "time.end=0.05" and "transfer.scheme=apic" in apic.overrides
+
+
+def test_star_design_varies_one_axis_at_a_time_from_the_first_values(tmp_path):
+    sweep = load_sweep(write_sweep(tmp_path, design="star"))
+    cpp = [p for p in sweep.points if p.solver == "cpp"]
+    assert len(cpp) == 1 + 2 + 1  # baseline, two other schemes, one other resolution
+    baseline = cpp[0].label_dict
+    assert baseline == {"transfer.scheme": "flip", "resolution": "domain.refine=0.5"}
+    for point in cpp[1:]:
+        changed = [k for k, v in point.label_dict.items() if baseline[k] != v]
+        assert len(changed) == 1
+
+
+def test_values_are_written_as_set_overrides(tmp_path):
+    path = tmp_path / "lists.yaml"
+    path.write_text(f"sweep: 1\nstudies:\n  - case: {CASE}\n    axes:\n"
+                    "      domain.cells: [[80, 80, 2]]\n      pressure.tolerance: [1.0e-4]\n")
+    (point,) = load_sweep(path).points
+    assert point.overrides == ("domain.cells=[80, 80, 2]", "pressure.tolerance=0.0001")
+
+
+@pytest.mark.parametrize("body, message", [
+    ("sweep: 2\nstudies: []\n", "sweep: must be 1"),
+    ("sweep: 1\nstudies: []\n", "non-empty list"),
+    ("sweep: 1\nstudies:\n  - case: x\n    axes: {resolution: [0.5]}\n", "list of key=value"),
+    ("sweep: 1\nstudies:\n  - case: x\n    design: random\n", "design: must be one of"),
+    ("sweep: 1\nstudies:\n  - case: x\n    solver: [cpp]\n", "unknown key(s) solver"),
+    ("sweep: 1\nstudies: [\n", "YAML syntax error"),
+])
+def test_bad_sweep_files_fail_with_one_line(tmp_path, body, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(body)
+    with pytest.raises(SweepError) as info:
+        load_sweep(path)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_rerun_reads_everything_from_the_cache(tmp_path):
+    sweep = load_sweep(write_sweep(tmp_path))
+    first = run_sweep(sweep, tmp_path / "out", fake_point, workers=1, progress=False, versions=fake_version)
+    again = run_sweep(sweep, tmp_path / "out", fake_point, workers=1, progress=False, versions=fake_version)
+    assert (first.ran, first.cached) == (12, 0)
+    assert (again.ran, again.cached) == (0, 12)
+    assert [r["result"] for r in first.records] == [r["result"] for r in again.records]
+    assert (tmp_path / "out" / "results.csv").read_text().count("\n") == 13
+
+
+def test_cache_key_changes_with_solver_version(tmp_path):
+    sweep = load_sweep(write_sweep(tmp_path))
+    run_points(sweep.points, tmp_path / "out", fake_point, workers=1, progress=False, versions=fake_version)
+    bumped = run_points(sweep.points, tmp_path / "out", fake_point, workers=1, progress=False,
+                        versions=lambda s: f"{s}-test-2")
+    assert bumped.ran == 12
+
+
+def test_interrupted_sweep_resumes_with_only_the_missing_points(tmp_path):
+    points = load_sweep(write_sweep(tmp_path)).points
+    with pytest.raises(KeyboardInterrupt):
+        run_points(points, tmp_path / "out", Interrupt(at=5), workers=1, progress=False, versions=fake_version)
+    assert len(list((tmp_path / "out" / "points").glob("*.json"))) == 4
+    assert not list((tmp_path / "out" / "points").glob(".*tmp*"))  # no torn files left behind
+    resumed = run_points(points, tmp_path / "out", fake_point, workers=1, progress=False, versions=fake_version)
+    assert (resumed.ran, resumed.cached) == (8, 4)
+
+
+def test_failed_points_are_reported_and_retried_not_cached(tmp_path):
+    points = load_sweep(write_sweep(tmp_path)).points
+
+    def broken(point):
+        if "transfer.scheme=apic" in point.overrides:
+            raise RuntimeError("CFL step below dt_min\nsecond line")
+        return fake_point(point)
+
+    outcome = run_points(points, tmp_path / "out", broken, workers=1, progress=False, versions=fake_version)
+    assert outcome.failed == 4
+    assert all(r["error"] == "RuntimeError: CFL step below dt_min" for r in outcome.records if "error" in r)
+    retry = run_points(points, tmp_path / "out", fake_point, workers=1, progress=False, versions=fake_version)
+    assert (retry.ran, retry.failed) == (4, 0)
+
+
+def test_local_pool_runs_points_in_other_processes(tmp_path):
+    points = load_sweep(write_sweep(tmp_path)).points[:4]
+    outcome = run_points(points, tmp_path / "out", fake_point, workers=2, progress=False, versions=fake_version)
+    pids = {r["result"]["pid"] for r in outcome.records}
+    assert os.getpid() not in pids and outcome.ran == 4
+    assert [r["result"]["n_overrides"] for r in outcome.records] == [len(p.overrides) for p in points]
+
+
+def test_dask_local_cluster_gives_the_same_results_as_the_local_pool(tmp_path):
+    distributed = pytest.importorskip("distributed", reason="dask[distributed] (the dist extra) is needed")
+    import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers cannot import tests/
+    points = load_sweep(write_sweep(tmp_path)).points[:4]
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        on_dask = run_points(points, tmp_path / "dask", fake_point, scheduler=cluster.scheduler_address,
+                             progress=False, versions=fake_version)
+    local = run_points(points, tmp_path / "local", fake_point, workers=1, progress=False, versions=fake_version)
+    strip = [{k: v for k, v in r["result"].items() if k != "pid"} for r in on_dask.records]
+    assert strip == [{k: v for k, v in r["result"].items() if k != "pid"} for r in local.records]
+    assert os.getpid() not in {r["result"]["pid"] for r in on_dask.records}
+
+
+def test_sweep_command_rejects_a_bad_file_with_exit_2(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sweep: 1\nstudies:\n  - case: nowhere\n")
+    done = subprocess.run([sys.executable, "-m", "flipbench.cli", "sweep", str(bad), "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
+
+
+def test_cached_record_names_case_hash_solver_and_version(tmp_path):
+    points = load_sweep(write_sweep(tmp_path)).points[:1]
+    (record,) = run_points(points, tmp_path / "out", fake_point, workers=1, progress=False,
+                           versions=fake_version).records
+    stored = json.loads((tmp_path / "out" / "points" / f"{record['key']}.json").read_text())
+    assert stored["solver_version"] == "cpp-test-1" and len(stored["case_hash"]) == 64
+    assert stored["point"]["overrides"] == list(points[0].overrides)
