@@ -29,7 +29,8 @@ LIQUID_RATIO = 0.5
 #: rho/rho0 above which a cell counts as over-dense in `frac_rho_over_1p1`.
 OVERDENSE_RATIO = 1.1
 #: Fixed histogram bin edges of rho/rho0 over fluid cells: 0.05 wide up to 2, then coarser.
-HISTOGRAM_EDGES = np.concatenate([np.linspace(0.0, 2.0, 41), [2.5, 3, 4, 6, 8, 12, 16, np.inf]])
+#: (k / 20 rather than linspace, so that an edge is the double nearest to its decimal value.)
+HISTOGRAM_EDGES = np.concatenate([np.arange(41) / 20, [2.5, 3, 4, 6, 8, 12, 16, np.inf]])
 #: Speed used to normalise the divergence when nothing moves [m/s].
 STILL_SPEED = 1.0
 
@@ -83,9 +84,15 @@ def _flat(i: np.ndarray, j: np.ndarray, k: np.ndarray, shape: tuple[int, int, in
     return (i * shape[1] + j) * shape[2] + k
 
 
+def _finite_rows(positions: np.ndarray) -> np.ndarray:
+    """(M, 3) float64 positions without NaN/Inf rows (those are counted by particles_outside)."""
+    x = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    return x[np.all(np.isfinite(x), axis=1)]
+
+
 def particle_cells(positions: np.ndarray, case: Case) -> tuple[np.ndarray, ...]:
-    """Cell index per axis of each particle: clamp(floor(x/h), 0, n-1)."""
-    x = np.asarray(positions, dtype=np.float64) / case.cell_size
+    """Cell index per axis of each (finite) particle: clamp(floor(x/h), 0, n-1)."""
+    x = _finite_rows(positions) / case.cell_size
     return tuple(np.clip(np.floor(x[:, a]), 0, n - 1).astype(np.int64) for a, n in enumerate(case.cells))
 
 
@@ -99,7 +106,7 @@ def particle_counts(positions: np.ndarray, case: Case) -> np.ndarray:
 def density_ratio(positions: np.ndarray, case: Case) -> np.ndarray:
     """(nx, ny, nz) rho/rho0: trilinear cell-centre splat / particles_per_cell (method.md)."""
     shape = case.cells
-    g = np.asarray(positions, dtype=np.float64) / case.cell_size - 0.5
+    g = _finite_rows(positions) / case.cell_size - 0.5
     base = np.floor(g)
     frac = g - base
     base = base.astype(np.int64)

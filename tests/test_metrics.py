@@ -1,0 +1,241 @@
+"""Metrics against small grids whose answers are computed by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from flipbench import metrics
+from flipbench.schema import Case
+
+
+def make_case(cells=(4, 4, 1), h=0.5, ppc=8, obstacles=(), dam=None, gauges=(), gravity=(0, -9.81, 0)):
+    size = [n * h for n in cells]
+    return Case.model_validate({
+        "schema": 1, "name": "hand", "domain": {"size": size, "cells": list(cells)},
+        "particles_per_cell": ppc, "obstacles": [{"min": lo, "max": hi} for lo, hi in obstacles],
+        "physics": {"gravity": list(gravity), "density": 1000.0},
+        "measurements": {"dam": dam, "gauges": list(gauges)},
+    })
+
+
+def lattice(case, per_axis=2):
+    """per_axis^3 particles per cell on a regular lattice at the sub-cell centres."""
+    h = case.cell_size
+    axes = [(np.arange(n * per_axis) + 0.5) * h / per_axis for n in case.cells]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+# --------------------------------------------------------------------------- density
+
+
+def test_uniform_lattice_has_density_ratio_one_in_every_cell_including_walls():
+    case = make_case(cells=(3, 2, 2), ppc=8)
+    ratio = metrics.density_ratio(lattice(case, 2), case)
+    np.testing.assert_allclose(ratio, 1.0, rtol=0, atol=1e-12)
+
+
+def test_single_particle_splats_trilinear_weights_to_cell_centres():
+    case = make_case(cells=(4, 4, 4), h=1.0, ppc=2)
+    # g = x/h - 0.5 = (0.75, 1.0, 1.0): 1/4 to cell i = 0, 3/4 to cell i = 1, all in j = k = 1
+    ratio = metrics.density_ratio(np.array([[1.25, 1.5, 1.5]]), case)
+    expected = np.zeros((4, 4, 4))
+    expected[0, 1, 1], expected[1, 1, 1] = 0.25 / 2, 0.75 / 2
+    np.testing.assert_allclose(ratio, expected, atol=1e-15)
+
+
+def test_particle_near_a_wall_folds_its_weight_into_the_wall_cell():
+    case = make_case(cells=(2, 2, 1), h=1.0, ppc=1)
+    ratio = metrics.density_ratio(np.array([[0.1, 0.5, 0.5]]), case)
+    assert ratio[0, 0, 0] == pytest.approx(1.0)
+    assert ratio.sum() == pytest.approx(1.0)
+
+
+def test_density_histogram_and_percentiles_of_known_fluid_cells():
+    ratio = np.array([0.5, 1.0, 1.0, 1.2, 7.0]).reshape(5, 1, 1)
+    fluid = np.array([True, True, True, True, False]).reshape(5, 1, 1)  # 7.0 is not fluid
+    counts = metrics.density_histogram(ratio, fluid)
+    edges = metrics.HISTOGRAM_EDGES
+    expected = np.zeros(len(edges) - 1, dtype=int)
+    expected[10] += 1  # [0.50, 0.55)
+    expected[20] += 2  # [1.00, 1.05)
+    expected[24] += 1  # [1.20, 1.25): 1.2 sits on an edge and belongs to the bin it opens
+    np.testing.assert_array_equal(counts, expected)
+    stats = metrics.density_stats(ratio, fluid)
+    # linear percentiles over sorted [0.5, 1, 1, 1.2]: index 0.95*3 = 2.85 -> 1 + 0.85*0.2
+    assert stats["rho_p50"] == pytest.approx(1.0)
+    assert stats["rho_p95"] == pytest.approx(1.17)
+    assert stats["rho_p99"] == pytest.approx(1.194)
+    assert stats["rho_max"] == pytest.approx(1.2)
+    assert stats["frac_rho_over_1p1"] == pytest.approx(0.25)
+
+
+def test_histogram_bins_cover_every_positive_ratio():
+    edges = metrics.HISTOGRAM_EDGES
+    assert edges[0] == 0.0 and edges[-1] == math.inf and np.all(np.diff(edges) > 0)
+    ratio = np.array([0.0, 1e-9, 1.999, 2.0, 15.0, 1e6]).reshape(-1, 1, 1)
+    assert metrics.density_histogram(ratio, np.ones_like(ratio, dtype=bool)).sum() == 6
+
+
+def test_density_stats_of_no_fluid_are_nan_with_zero_overdense_fraction():
+    stats = metrics.density_stats(np.zeros((2, 1, 1)), np.zeros((2, 1, 1), dtype=bool))
+    assert math.isnan(stats["rho_max"]) and stats["frac_rho_over_1p1"] == 0.0
+
+
+# --------------------------------------------------------------------------- volume, cells
+
+
+def test_volume_counts_overdense_cells_as_full():
+    case = make_case(cells=(4, 1, 1), h=0.5)
+    ratio = np.array([2.0, 1.0, 0.5, 0.0]).reshape(4, 1, 1)
+    assert metrics.volume(ratio, case) == pytest.approx((1 + 1 + 0.5) * 0.125)
+
+
+def test_volume_drift_is_relative_to_the_initial_volume():
+    case = make_case(cells=(2, 2, 1), h=1.0, ppc=8)
+    full = lattice(case, 2)  # 32 particles, V = 4 m^3
+    state = metrics.Views(full[: len(full) // 2], np.zeros((len(full) // 2, 3)))
+    measured = metrics.measure(case, state, initial_volume=4.0, after_step=False)
+    # the first half of the lattice (x < 1) fills cell column i = 0 exactly: V = 2
+    assert measured.row["volume"] == pytest.approx(2.0)
+    assert measured.row["volume_drift"] == pytest.approx(-0.5)
+    assert measured.row["fluid_cells"] == 2
+
+
+def test_solid_cells_are_never_fluid():
+    case = make_case(cells=(4, 4, 1), h=1.0, obstacles=[([1, 0, 0], [2, 2, 1])])
+    solid = metrics.solid_mask(case)
+    assert solid.sum() == 2 and solid[1, 0, 0] and solid[1, 1, 0]
+    inside = np.array([[1.5, 0.5, 0.5], [0.5, 0.5, 0.5]])
+    fluid = metrics.fluid_mask(inside, case)
+    assert fluid.sum() == 1 and fluid[0, 0, 0]
+
+
+def test_particles_outside_counts_domain_obstacles_and_non_finite():
+    case = make_case(cells=(4, 4, 1), h=1.0, obstacles=[([1, 0, 0], [2, 2, 1])])
+    x = np.array([
+        [0.5, 0.5, 0.5],  # inside
+        [4.0, 4.0, 1.0],  # on the far corner: inside the closed domain
+        [-1e-6, 1.0, 0.5],  # outside
+        [1.5, 1.5, 0.5],  # inside the obstacle
+        [2.0, 1.0, 0.5],  # on the obstacle face: not inside it
+        [np.nan, 1.0, 0.5],  # not finite
+    ])
+    assert metrics.particles_outside(x, case) == 3
+
+
+# --------------------------------------------------------------------------- divergence
+
+
+def face_grids(case):
+    nx, ny, nz = case.cells
+    h = case.cell_size
+    xu = np.arange(nx + 1)[:, None, None] * h * np.ones((1, ny, nz))
+    yv = np.arange(ny + 1)[None, :, None] * h * np.ones((nx, 1, nz))
+    return xu, yv, np.zeros((nx, ny, nz + 1))
+
+
+def test_divergence_of_a_linear_field_is_its_constant_trace():
+    case = make_case(cells=(3, 4, 2), h=0.5)
+    xu, yv, w = face_grids(case)
+    div = metrics.divergence(2.0 * xu, -3.0 * yv, w, case.cell_size)  # du/dx + dv/dy = 2 - 3
+    np.testing.assert_allclose(div, -1.0, atol=1e-12)
+
+
+def test_divergence_stats_of_one_non_zero_face_by_hand():
+    case = make_case(cells=(3, 1, 1), h=0.5)
+    u = np.zeros((4, 1, 1))
+    u[1] = 1.0  # flow out of cell 0 into cell 1: div = +1/h, -1/h, 0
+    div = metrics.divergence(u, np.zeros((3, 2, 1)), np.zeros((3, 1, 2)), case.cell_size)
+    np.testing.assert_allclose(div.ravel(), [2.0, -2.0, 0.0])
+    stats = metrics.divergence_stats(div, np.ones((3, 1, 1), dtype=bool), case.cell_size, speed=2.0)
+    assert stats["div_linf"] == pytest.approx(2.0)
+    assert stats["div_l2"] == pytest.approx(math.sqrt(8.0 / 3.0))
+    assert stats["div_linf_norm"] == pytest.approx(2.0 * 0.5 / 2.0)  # in units of U/h
+    only_third = np.array([False, False, True]).reshape(3, 1, 1)
+    assert metrics.divergence_stats(div, only_third, 0.5, 2.0)["div_linf"] == 0.0
+
+
+def test_divergence_of_still_liquid_is_normalised_by_one_metre_per_second():
+    div = np.full((1, 1, 1), 4.0)
+    stats = metrics.divergence_stats(div, np.ones((1, 1, 1), dtype=bool), h=0.25, speed=0.0)
+    assert stats["div_linf_norm"] == pytest.approx(1.0)
+
+
+def test_measure_reads_divergence_on_the_solvers_fluid_cells_only_after_a_step():
+    case = make_case(cells=(3, 1, 1), h=0.5)
+    u = np.zeros((4, 1, 1))
+    u[1] = 1.0
+    cell_type = np.array([metrics.CELL_AIR, metrics.CELL_FLUID, metrics.CELL_AIR], dtype=np.uint8).reshape(3, 1, 1)
+    x = np.array([[0.75, 0.25, 0.25]])
+    views = metrics.Views(x, np.array([[1.0, 0.0, 0.0]]), u, np.zeros((3, 2, 1)), np.zeros((3, 1, 2)), cell_type)
+    assert metrics.measure(case, views).row["div_linf"] == pytest.approx(2.0)
+    assert math.isnan(metrics.measure(case, views, after_step=False).row["div_linf"])
+
+
+# --------------------------------------------------------------------------- energy
+
+
+def test_kinetic_and_potential_energy_by_hand():
+    case = make_case(cells=(2, 2, 1), h=1.0, ppc=8)  # m = 1000 * 1 / 8 = 125 kg
+    x = np.array([[0.5, 1.0, 0.5], [1.5, 0.5, 0.5]])
+    v = np.array([[1.0, 2.0, 0.0], [0.0, 0.0, 3.0]])
+    assert metrics.kinetic_energy(v, case) == pytest.approx(0.5 * 125 * (5 + 9))
+    assert metrics.potential_energy(x, case) == pytest.approx(125 * 9.81 * (1.0 + 0.5))
+
+
+def test_potential_energy_follows_the_gravity_direction():
+    case = make_case(cells=(2, 2, 1), h=1.0, ppc=8, gravity=(-2.0, 0.0, 0.0))
+    assert metrics.potential_energy(np.array([[1.5, 0.5, 0.5]]), case) == pytest.approx(125 * 2.0 * 1.5)
+
+
+# --------------------------------------------------------------------------- dam break
+
+
+def test_dam_front_is_the_right_edge_of_the_contiguous_floor_layer():
+    case = make_case(cells=(8, 3, 2), h=0.25, dam={"width": 0.5, "height": 0.5})
+    ratio = np.zeros((8, 3, 2))
+    ratio[0:2, 0, :] = 1.0
+    ratio[2, 0, :] = [1.0, 0.0]  # z-average 0.5: liquid (the rule is >= 0.5)
+    ratio[3, 0, :] = [0.8, 0.1]  # z-average 0.45: dry, ends the layer
+    ratio[5, 0, :] = 1.0  # a detached splash further right does not count
+    assert metrics.front_x(ratio, case) == pytest.approx(3 * 0.25)
+
+
+def test_column_height_is_the_top_of_the_contiguous_wall_column():
+    case = make_case(cells=(2, 6, 1), h=0.1, dam={"width": 0.1, "height": 0.3})
+    ratio = np.zeros((2, 6, 1))
+    ratio[0, :, 0] = [1.0, 1.0, 0.7, 0.3, 1.0, 1.0]  # a gap at j = 3, a droplet above it
+    assert metrics.column_height(ratio, case) == pytest.approx(0.3)
+
+
+def test_dry_floor_gives_zero_front_and_height():
+    case = make_case(cells=(4, 4, 1), h=0.1, dam={"width": 0.1, "height": 0.2})
+    ratio = np.zeros((4, 4, 1))
+    assert metrics.front_x(ratio, case) == 0.0 and metrics.column_height(ratio, case) == 0.0
+
+
+def test_water_level_reads_the_cell_column_holding_the_gauge():
+    case = make_case(cells=(4, 5, 1), h=0.1, gauges=[0.25, 0.39])
+    ratio = np.zeros((4, 5, 1))
+    ratio[2, :, 0] = [1.0, 1.0, 0.5, 0.49, 0.0]  # gauge x = 0.25 lies in column i = 2
+    ratio[3, :, 0] = [1.0, 0.0, 1.0, 0.0, 0.0]
+    out = metrics.dam_metrics(ratio, case)
+    assert out["level_0.25"] == pytest.approx(0.3)
+    assert out["level_0.39"] == pytest.approx(0.1)
+    assert math.isnan(out["front_x"]) and math.isnan(out["column_height"])  # no dam
+
+
+def test_measured_dam_break_column_matches_its_seeded_geometry():
+    """A seeded 0.5 x 1.0 m column on a 0.25 m grid: front 0.5 m, height 1.0 m."""
+    case = make_case(cells=(8, 8, 1), h=0.25, dam={"width": 0.5, "height": 1.0})
+    x = lattice(case, 2)
+    column = x[(x[:, 0] < 0.5) & (x[:, 1] < 1.0)]
+    views = metrics.Views(column, np.zeros_like(column))
+    row = metrics.measure(case, views, after_step=False).row
+    assert row["front_x"] == pytest.approx(0.5)
+    assert row["column_height"] == pytest.approx(1.0)
+    assert row["volume"] == pytest.approx(0.5 * 1.0 * 0.25)
+    assert row["fluid_cells"] == 8
