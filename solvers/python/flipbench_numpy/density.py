@@ -15,7 +15,7 @@ from scipy import ndimage
 from .advection import keep_inside
 from .grid import CELL_FLUID
 from .poisson import cell_gradient_on_faces, solve_poisson
-from .transfer import cell_stencil, face_stencils
+from .transfer import Sampler
 
 
 @dataclass
@@ -24,14 +24,14 @@ class DensityEstimate:
     counts: np.ndarray  # N_i: particles whose cell is i
 
 
-def estimate_density(grid, points: np.ndarray, particles_per_cell: int) -> DensityEstimate:
+def estimate_density(grid, sampler: Sampler, particles_per_cell: int) -> DensityEstimate:
     """rho_i/rho0 = sum_p w_ip / N_max with cell-centre weights (DESIGN.md stage 1).
 
     rho_i = sum_p m_p w_ip / h^3 and rho0 = m_p N_max / h^3, so the mass and
     h^3 cancel; N_i counts the particles whose cell is i.
     """
-    ratio = cell_stencil(points, grid).scatter() / particles_per_cell
-    counts = np.bincount(grid.flat_cell_of(points), minlength=ratio.size)
+    ratio = sampler.cell().scatter() / particles_per_cell
+    counts = np.bincount(grid.flat_cell_of(sampler.points), minlength=ratio.size)
     return DensityEstimate(ratio=ratio, counts=counts.reshape(grid.cells, order="F"))
 
 
@@ -58,19 +58,21 @@ class CorrectionResult:
     residual: float
 
 
-def correct_density(grid, points, estimate, cell_type, triggered, settings) -> CorrectionResult:
+def correct_density(grid, sampler, estimate, cell_type, triggered, settings) -> CorrectionResult:
     """Push particles out of over-dense cells (thesis eqs. 18-19; Kugelstadt et al. 2021).
 
     Solve sum_n (q_i - q_n)/h^2 = max(0, rho_i/rho0 - 1) on the solve cells
     (q = (dt^2/rho0) p2, q = 0 outside, Neumann at solid faces), then move each
     particle by dx = -interp(grad q)(x_p) and project it back inside. Velocities
-    are not changed, so the projection does not zero them either.
+    are not changed, so the projection does not zero them either. Moves
+    `sampler.points` (3, N) in place; the sampler is stale afterwards.
     """
     cells = solve_cells(triggered, cell_type, settings)
     rhs = np.maximum(0.0, estimate.ratio - 1.0)
     q, result = solve_poisson(grid, cells, rhs, settings)
     gradients = cell_gradient_on_faces(grid, q)
-    for axis, stencil in enumerate(face_stencils(points, grid)):
-        points[:, axis] -= stencil.gather(gradients[axis])
+    points = sampler.points
+    for axis, stencil in enumerate(sampler.faces()):
+        points[axis] -= stencil.gather(gradients[axis])
     keep_inside(grid, points, velocities=None)
     return CorrectionResult(int(cells.sum()), result.iterations, result.residual)

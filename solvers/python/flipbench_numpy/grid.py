@@ -85,13 +85,12 @@ class Grid:
         return lower | upper
 
     def cell_of(self, points: np.ndarray) -> np.ndarray:
-        """(N, 3) integer cell of each point: clamp(floor(x/h), 0, n-1)."""
+        """(3, N) integer cell of each point (3, N): clamp(floor(x/h), 0, n-1)."""
         index = np.floor(points / self.h).astype(np.int64)
-        return np.clip(index, 0, np.asarray(self.cells) - 1)
+        return np.clip(index, 0, np.asarray(self.cells)[:, None] - 1)
 
     def flat_cell_of(self, points: np.ndarray) -> np.ndarray:
-        cell = self.cell_of(points)
-        return flat_index(self.cells, cell[:, 0], cell[:, 1], cell[:, 2])
+        return flat_index(self.cells, *self.cell_of(points))
 
     def cell_types(self, counts: np.ndarray) -> np.ndarray:
         """SOLID from the obstacles, else FLUID where N_i >= 1, else AIR."""

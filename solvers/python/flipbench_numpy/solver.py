@@ -1,8 +1,9 @@
 """NumpySolver: the step of DESIGN.md as a list of stage functions.
 
 Precision: float64 throughout (particles and grid); the harness's float32
-initial particles are converted once at construction. Particles are never
-reordered, so `particle_ids` is the identity.
+initial particles are converted once at construction. Particles are stored
+as (3, N) arrays (structure of arrays) and never reordered, so
+`particle_ids` is the identity; the (N, 3) views are transposes.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ class StepContext:
 
     size: StepSize
     stats: dict = field(default_factory=dict)
-    face_stencils: list | None = None  # at the positions P2G used (also G2P's)
+    sampler: transfer.Sampler | None = None  # stencils at the current positions, None when stale
 
     @property
     def dt(self) -> float:
@@ -49,10 +50,11 @@ class NumpySolver:
         self.case = case
         self.grid = Grid(case)
         self.threads = threads  # NumPy runs single-threaded here; accepted for the interface
-        self._x = np.array(particles.positions, dtype=np.float64)
-        self._v = np.array(particles.velocities, dtype=np.float64)
-        self._ids = np.arange(len(self._x), dtype=np.int64)
-        self._c = np.zeros((len(self._x), 3, 3)) if case.transfer.scheme == "apic" else None
+        self._x = np.array(particles.positions, dtype=np.float64).T.copy()
+        self._v = np.array(particles.velocities, dtype=np.float64).T.copy()
+        count = self._x.shape[1]
+        self._ids = np.arange(count, dtype=np.int64)
+        self._c = np.zeros((3, 3, count)) if case.transfer.scheme == "apic" else None
         self._time, self._steps = 0.0, 0
         self._estimate = density.DensityEstimate(np.zeros(self.grid.cells), np.zeros(self.grid.cells, np.int64))
         self._cell_type = self.grid.cell_types(self._estimate.counts)
@@ -80,7 +82,8 @@ class NumpySolver:
     # ------------------------------------------------------------------ stages
     def _density_estimate(self, ctx: StepContext) -> None:
         """Stage 1: rho/rho0, N_i and the cell types from the unmoved particles."""
-        self._estimate = density.estimate_density(self.grid, self._x, self.case.particles_per_cell)
+        ctx.sampler = transfer.Sampler(self._x, self.grid)
+        self._estimate = density.estimate_density(self.grid, ctx.sampler, self.case.particles_per_cell)
         self._cell_type = self.grid.cell_types(self._estimate.counts)
         self._fluid_faces = self.grid.fluid_adjacent_faces(self._cell_type)
 
@@ -92,14 +95,17 @@ class NumpySolver:
         runs = settings.mode == "always" or (settings.mode == "adaptive" and over > 0)
         ctx.stats.update(dc_cells_over=over, dc_triggered=runs)
         if runs:
-            result = density.correct_density(self.grid, self._x, self._estimate, self._cell_type, triggered, settings)
+            result = density.correct_density(self.grid, ctx.sampler, self._estimate, self._cell_type,
+                                             triggered, settings)
+            ctx.sampler = None  # the particles moved
             ctx.stats.update(dc_solve_cells=result.solve_cells, dc_iterations=result.iterations,
                              dc_residual=result.residual)
 
     def _p2g(self, ctx: StepContext) -> None:
         """Stage 3: splat velocities to faces; keep u_old and the weight sums."""
-        ctx.face_stencils = transfer.face_stencils(self._x, self.grid)
-        self._faces, self._weight_sums = transfer.particles_to_grid(ctx.face_stencils, self._x, self._v, self._c)
+        if ctx.sampler is None:
+            ctx.sampler = transfer.Sampler(self._x, self.grid)
+        self._faces, self._weight_sums = transfer.particles_to_grid(ctx.sampler.faces(), self._x, self._v, self._c)
         self._old_faces = [face.copy() for face in self._faces]
 
     def _forces(self, ctx: StepContext) -> None:
@@ -128,14 +134,15 @@ class NumpySolver:
         """Stage 7: PIC / FLIP (eq. 29) / APIC back to the particles."""
         scheme = self.case.transfer
         new_v = transfer.grid_to_particles(
-            ctx.face_stencils, self._faces, self._old_faces, self._v, scheme.scheme, scheme.flip_ratio)
+            ctx.sampler.faces(), self._faces, self._old_faces, self._v, scheme.scheme, scheme.flip_ratio)
         if self._c is not None:
-            self._c = transfer.apic_affine(ctx.face_stencils, self._faces)
+            self._c = transfer.apic_affine(ctx.sampler.faces(), self._faces)
         self._v = new_v
 
     def _advect(self, ctx: StepContext) -> None:
         """Stage 8: euler or rk2, then back inside the domain and out of solids."""
-        advection.advect(self.grid, self._x, self._v, self._faces, ctx.dt, self.case.advection, ctx.face_stencils)
+        advection.advect(self.grid, self._x, self._v, self._faces, ctx.dt, self.case.advection, ctx.sampler)
+        ctx.sampler = None  # the particles moved
 
     # ------------------------------------------------------------------ stepping
     def _empty_stats(self, size: StepSize) -> dict:
@@ -180,8 +187,8 @@ class NumpySolver:
     # ------------------------------------------------------------------ views
     time = property(lambda self: self._time)
     steps = property(lambda self: self._steps)
-    positions = property(lambda self: _read_only(self._x))
-    velocities = property(lambda self: _read_only(self._v))
+    positions = property(lambda self: _read_only(self._x.T))
+    velocities = property(lambda self: _read_only(self._v.T))
     particle_ids = property(lambda self: _read_only(self._ids))
     density = property(lambda self: _read_only(self._estimate.ratio))
     cell_type = property(lambda self: _read_only(self._cell_type))

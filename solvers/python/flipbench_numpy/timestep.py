@@ -35,7 +35,7 @@ def choose_step(velocities: np.ndarray, h: float, t: float, time_settings, stop:
 
     `stop` (from advance_to) caps the step like an output time.
     """
-    speeds = np.sqrt(np.einsum("pa,pa->p", velocities, velocities))
+    speeds = np.sqrt(np.einsum("ap,ap->p", velocities, velocities))  # velocities are (3, N)
     vmax = float(speeds.max()) if len(speeds) else 0.0
     cfl_dt = time_settings.cfl * h / vmax if vmax > 0 else math.inf
     stable = min(cfl_dt, time_settings.dt_max)

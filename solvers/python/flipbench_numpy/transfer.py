@@ -22,94 +22,137 @@ def staggered_offset(axis: int | None) -> np.ndarray:
     return offset
 
 
-def _outer(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple:
-    """Broadcast per-axis (N, 2) node arrays to (N, 2, 2, 2), x fastest."""
-    return x[:, None, None, :], y[:, None, :, None], z[:, :, None, None]
+def _corners(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple:
+    """Broadcast per-axis (2, N) node arrays to (2, 2, 2, N), x fastest.
+
+    Particles run along the last, contiguous axis, which keeps every
+    elementwise loop long and unit-stride (about 5x faster than (N, 8)).
+    """
+    return x[None, None, :, :], y[None, :, None, :], z[:, None, None, :]
 
 
-class Stencil:
-    """The 8 trilinear nodes and weights of N points in one staggered array."""
+class AxisWeights:
+    """The two 1D nodes and weights along one axis for one offset (2, N each)."""
 
-    def __init__(self, points: np.ndarray, h: float, shape, offset: np.ndarray):
-        self.shape = tuple(shape)
-        self.size = int(np.prod(self.shape))
-        self.h = h
-        self.offset = offset
-        g = points / h - offset
+    def __init__(self, coordinate: np.ndarray, h: float, offset: float, nodes: int):
+        g = coordinate / h - offset
         base = np.floor(g)
         frac = g - base
         base = base.astype(np.int64)
-        last = np.asarray(self.shape) - 1
-        self.axis_nodes = [np.clip(np.stack([base[:, a], base[:, a] + 1], 1), 0, last[a]) for a in range(3)]
-        self.axis_weights = [np.stack([1.0 - frac[:, a], frac[:, a]], 1) for a in range(3)]
-        n = len(points)
-        self.index = flat_index(self.shape, *_outer(*self.axis_nodes)).reshape(n, 8)
-        wx, wy, wz = _outer(*self.axis_weights)
-        self.weight = (wx * wy * wz).reshape(n, 8)
+        self.nodes = np.clip(np.stack([base, base + 1]), 0, nodes - 1)
+        self.weights = np.stack([1.0 - frac, frac])
+        self.h = h
+        self.positions = (self.nodes + offset) * h  # of the (clamped) nodes [m]
+
+
+class Stencil:
+    """The 8 trilinear nodes and weights of N points in one staggered array.
+
+    `index` and `weight` are (8, N); `axes` keeps the 1D factors per axis.
+    """
+
+    def __init__(self, axes: list[AxisWeights], shape):
+        self.axes = axes
+        self.shape = tuple(shape)
+        self.size = int(np.prod(self.shape))
+        strided = [axes[a].nodes * int(flat_index(self.shape, *np.eye(3, dtype=int)[a])) for a in range(3)]
+        ix, iy, iz = _corners(*strided)
+        self.index = (iz + iy + ix).reshape(8, -1)
+        wx, wy, wz = _corners(*(axis.weights for axis in axes))
+        self.weight = (wz * wy * wx).reshape(8, -1)
 
     def scatter(self, values: np.ndarray | None = None) -> np.ndarray:
         """sum_p w_ip * values_p (or sum_p w_ip) per node, as a 3D array."""
-        weights = self.weight if values is None else self.weight * values[:, None]
+        weights = self.weight if values is None else self.weight * values
         return self.scatter_node_values(weights)
 
     def scatter_node_values(self, node_values: np.ndarray) -> np.ndarray:
-        """Sum (N, 8) per-node contributions into the 3D array."""
+        """Sum (8, N) per-node contributions into the 3D array."""
         total = np.bincount(self.index.ravel(), weights=node_values.ravel(), minlength=self.size)
         return unflatten(total, self.shape)
 
     def gather(self, field: np.ndarray) -> np.ndarray:
         """Interpolate a 3D array of this stencil's shape to the points."""
-        return np.einsum("pn,pn->p", flatten(field)[self.index], self.weight)
-
-    def node_positions(self, axis: int) -> np.ndarray:
-        """(N, 2) coordinates along `axis` of the two (clamped) nodes [m]."""
-        return (self.axis_nodes[axis] + self.offset[axis]) * self.h
+        return (flatten(field)[self.index] * self.weight).sum(axis=0)
 
     def gradient(self, field: np.ndarray) -> np.ndarray:
-        """(N, 3) exact gradient of the trilinear interpolant of `field` at the points."""
+        """(3, N) exact gradient of the trilinear interpolant of `field` at the points."""
         values = flatten(field)[self.index]
-        slope = np.array([-1.0, 1.0]) / self.h
-        result = np.empty((len(values), 3))
+        slope = np.array([[-1.0], [1.0]])
+        result = []
         for axis in range(3):
-            factors = [w for w in self.axis_weights]
-            factors[axis] = np.broadcast_to(slope, factors[axis].shape)
-            fx, fy, fz = _outer(*factors)
-            result[:, axis] = np.einsum("pn,pn->p", values, (fx * fy * fz).reshape(-1, 8))
-        return result
+            factors = [a.weights for a in self.axes]
+            factors[axis] = np.broadcast_to(slope / self.axes[axis].h, factors[axis].shape)
+            fx, fy, fz = _corners(*factors)
+            result.append((values * (fz * fy * fx).reshape(8, -1)).sum(axis=0))
+        return np.stack(result)
+
+
+class Sampler:
+    """Stencils of one set of points: cell centres and the three face arrays.
+
+    The 1D factors are computed once per axis and offset and shared.
+    """
+
+    def __init__(self, points: np.ndarray, grid):
+        self.points = points  # (3, N)
+        self.grid = grid
+        self._axis_cache: dict[tuple[int, float], AxisWeights] = {}
+        self._faces: list[Stencil] | None = None
+        self._cell: Stencil | None = None
+
+    def _axis(self, axis: int, offset: float, nodes: int) -> AxisWeights:
+        key = (axis, offset)
+        if key not in self._axis_cache:
+            self._axis_cache[key] = AxisWeights(self.points[axis], self.grid.h, offset, nodes)
+        return self._axis_cache[key]
+
+    def _stencil(self, shape, offset: np.ndarray) -> Stencil:
+        return Stencil([self._axis(a, float(offset[a]), shape[a]) for a in range(3)], shape)
+
+    def faces(self) -> list[Stencil]:
+        """One stencil per velocity component (u, v, w faces)."""
+        if self._faces is None:
+            self._faces = [self._stencil(self.grid.face_shapes[a], staggered_offset(a)) for a in range(3)]
+        return self._faces
+
+    def cell(self) -> Stencil:
+        if self._cell is None:
+            self._cell = self._stencil(self.grid.cells, staggered_offset(None))
+        return self._cell
 
 
 def face_stencils(points: np.ndarray, grid) -> list[Stencil]:
-    """One stencil per velocity component (u, v, w faces)."""
-    return [Stencil(points, grid.h, grid.face_shapes[a], staggered_offset(a)) for a in range(3)]
-
-
-def cell_stencil(points: np.ndarray, grid) -> Stencil:
-    return Stencil(points, grid.h, grid.cells, staggered_offset(None))
+    """One stencil per velocity component at `points` (3, N)."""
+    return Sampler(points, grid).faces()
 
 
 def affine_node_terms(stencil: Stencil, points: np.ndarray, c_row: np.ndarray) -> np.ndarray:
-    """(N, 8) APIC term c_p,a . (x_face - x_p) at each node (Jiang et al. 2015, eq. 11)."""
-    parts = [c_row[:, b, None] * (stencil.node_positions(b) - points[:, b, None]) for b in range(3)]
-    dx, dy, dz = _outer(*parts)
-    return (dx + dy + dz).reshape(-1, 8)
+    """(8, N) APIC term c_p,a . (x_face - x_p) at each node (Jiang et al. 2015, eq. 11).
+
+    c_row is (3, N): the row a of every particle's C matrix.
+    """
+    parts = [c_row[b] * (stencil.axes[b].positions - points[b]) for b in range(3)]
+    dx, dy, dz = _corners(*parts)
+    return (dz + dy + dx).reshape(8, -1)
 
 
 def particles_to_grid(stencils, points, velocities, affine=None):
     """P2G, DESIGN.md stage 3 (thesis eqs. 3-15; APIC: Jiang et al. 2015).
 
     u_a = sum_p w (v_p,a + c_p,a . (x_face - x_p)) / sum_p w where sum_p w > 0,
-    else 0. Returns (faces, weight_sums), one 3D array per component.
+    else 0. Particles are (3, N), `affine` (3, 3, N). Returns (faces,
+    weight_sums), one 3D array per component.
     """
     faces, weight_sums = [], []
     for axis, stencil in enumerate(stencils):
         weight_sum = stencil.scatter()
-        node_values = stencil.weight * velocities[:, axis, None]
+        carried = velocities[axis]
         if affine is not None:
-            node_values = node_values + stencil.weight * affine_node_terms(stencil, points, affine[:, axis])
-        momentum = stencil.scatter_node_values(node_values)
-        sampled = weight_sum > 0
+            carried = carried + affine_node_terms(stencil, points, affine[axis])
+        momentum = stencil.scatter(carried)
         face = np.zeros_like(weight_sum)
-        np.divide(momentum, weight_sum, out=face, where=sampled)
+        np.divide(momentum, weight_sum, out=face, where=weight_sum > 0)
         faces.append(face)
         weight_sums.append(weight_sum)
     return faces, weight_sums
@@ -120,19 +163,24 @@ def grid_to_particles(stencils, faces, old_faces, velocities, scheme, flip_ratio
 
     pic/apic: v_p = interp(u)(x_p).
     flip: v_p = r (v_p + interp(u - u_old)(x_p)) + (1 - r) interp(u)(x_p).
-    Returns the new (N, 3) velocities.
+    Returns the new (3, N) velocities.
     """
     result = np.empty_like(velocities)
     for axis, stencil in enumerate(stencils):
         pic = stencil.gather(faces[axis])
         if scheme == "flip":
             delta = stencil.gather(faces[axis] - old_faces[axis])
-            result[:, axis] = flip_ratio * (velocities[:, axis] + delta) + (1.0 - flip_ratio) * pic
+            result[axis] = flip_ratio * (velocities[axis] + delta) + (1.0 - flip_ratio) * pic
         else:
-            result[:, axis] = pic
+            result[axis] = pic
     return result
 
 
 def apic_affine(stencils, faces) -> np.ndarray:
-    """APIC c_p,a = grad interp(u_a)(x_p), (N, 3, 3) indexed [p, a, b] (Jiang et al. 2015)."""
-    return np.stack([stencil.gradient(faces[axis]) for axis, stencil in enumerate(stencils)], axis=1)
+    """APIC c_p,a = grad interp(u_a)(x_p), (3, 3, N) indexed [a, b, p] (Jiang et al. 2015)."""
+    return np.stack([stencil.gradient(faces[axis]) for axis, stencil in enumerate(stencils)])
+
+
+def interpolate(stencils, faces) -> np.ndarray:
+    """(3, N) grid velocity at the stencils' points."""
+    return np.stack([stencil.gather(faces[axis]) for axis, stencil in enumerate(stencils)])

@@ -30,7 +30,8 @@ def _links(unknown: np.ndarray, axis: int) -> np.ndarray:
 def _neighbour_counts(links) -> np.ndarray:
     counts = np.zeros(links[0].shape)
     for axis, link in enumerate(links):
-        counts += link + np.roll(link, 1, axis=axis)
+        counts += link
+        counts += np.roll(link, 1, axis=axis)
     return counts
 
 
