@@ -1,0 +1,312 @@
+"""`flipbench run`: a real run of a small dam break, read back; folder, exit-code and check rules."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import meshio
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import DAM_BREAK_2D, SMALL_DAM, CrashingSolver, FakeSolver, fake_factory
+
+from flipbench import checks, runner
+from flipbench.cases import load_case
+from flipbench.cli import main
+from flipbench.output import read_image_vti, read_pvd
+
+SMALL_ARGS = [a for item in SMALL_DAM for a in ("--set", item)]
+CONTRACT_COLUMNS = (
+    "time, step, particles, particles_outside, volume, volume_drift, fluid_cells, div_l2, div_linf, "
+    "rho_p50, rho_p95, rho_p99, rho_max, frac_rho_over_1p1, kinetic_energy, potential_energy, "
+    "front_x, column_height, density_correction_steps, wall_ms_median"
+).split(", ")
+SUMMARY_KEYS = ("case_hash", "case_files", "overrides", "solver", "seed", "provenance", "wall_time_s",
+                "final_metrics", "checks", "checks_passed", "status")
+
+
+@pytest.fixture(scope="module")
+def python_run(tmp_path_factory):
+    """One real NumPy-solver run of the small dam break, through the CLI."""
+    out = tmp_path_factory.mktemp("runs")
+    code = main(["run", str(DAM_BREAK_2D), "--solver", "python", "--out", str(out), *SMALL_ARGS])
+    return code, out / "dam_break_2d" / "python"
+
+
+def test_run_of_small_dam_break_exits_zero(python_run):
+    code, folder = python_run
+    assert code == 0, (folder / "summary.json").read_text()
+
+
+def test_particle_files_read_back_with_meshio(python_run):
+    _, folder = python_run
+    table = pd.read_csv(folder / "metrics.csv")
+    for index, row in table.iterrows():
+        mesh = meshio.read(folder / f"particles_{index:05d}.vtu")
+        assert len(mesh.points) == row["particles"] == 1600
+        assert mesh.point_data["velocity"].shape == (1600, 3)
+        assert np.all(np.isfinite(mesh.points))
+    last = meshio.read(folder / f"particles_{len(table) - 1:05d}.vtu")
+    assert np.abs(last.point_data["velocity"]).max() > 0  # the column has started to fall
+
+
+def test_grid_files_hold_the_cell_fields_and_match_metrics(python_run):
+    _, folder = python_run
+    table = pd.read_csv(folder / "metrics.csv")
+    fields, spacing, origin = read_image_vti(folder / f"grid_{len(table) - 1:05d}.vti")
+    assert {"density_ratio", "cell_type", "pressure", "divergence"} <= set(fields)
+    assert fields["density_ratio"].shape == (40, 40, 1) and spacing == pytest.approx(0.0146)
+    fluid = fields["cell_type"] == 1
+    assert np.abs(fields["divergence"][fluid]).max() == pytest.approx(table["div_linf"].iloc[-1], rel=1e-6)
+    assert fields["pressure"].max() > 0  # hydrostatic pressure under the column
+
+
+def test_grid_files_open_in_pyvista_as_paraview_would(python_run):
+    pv = pytest.importorskip("pyvista", reason="pyvista is the optional `render` extra")
+    _, folder = python_run
+    series = pv.read(folder / "series.pvd")
+    assert series.n_blocks == 2  # the last time's particles and grid
+    grid = pv.read(folder / "grid_00000.vti")
+    ours, _, _ = read_image_vti(folder / "grid_00000.vti")
+    theirs = np.asarray(grid.cell_data["density_ratio"]).reshape(ours["density_ratio"].shape, order="F")
+    np.testing.assert_array_equal(theirs, ours["density_ratio"])
+
+
+def test_series_pvd_lists_every_output_time(python_run):
+    _, folder = python_run
+    times = pd.read_csv(folder / "metrics.csv")["time"].to_numpy()
+    entries = read_pvd(folder / "series.pvd")
+    assert sorted({t for t, _, _ in entries}) == pytest.approx(list(times))
+    assert all((folder / name).is_file() for _, _, name in entries)
+    np.testing.assert_allclose(times, np.arange(6) * 0.01, atol=1e-12)
+
+
+def test_metrics_csv_has_the_contract_columns(python_run):
+    _, folder = python_run
+    table = pd.read_csv(folder / "metrics.csv")
+    assert set(CONTRACT_COLUMNS) <= set(table.columns)
+    assert table["particles_outside"].eq(0).all() and table["particles"].eq(1600).all()
+    assert table["front_x"].iloc[0] == pytest.approx(0.146) and table["column_height"].iloc[0] == pytest.approx(0.292)
+    assert math.isnan(table["div_linf"].iloc[0]) and table["div_linf"].iloc[1:].notna().all()
+
+
+def test_steps_csv_has_one_row_per_step_with_stage_times(python_run):
+    _, folder = python_run
+    steps = pd.read_csv(folder / "steps.csv")
+    table = pd.read_csv(folder / "metrics.csv")
+    assert list(steps["step"]) == list(range(1, int(table["step"].iloc[-1]) + 1))
+    for column in ("time", "dt", "ms_p2g", "ms_pressure", "pressure_iterations", "pressure_residual",
+                   "dc_triggered", "dc_cells_over", "dc_solve_cells"):
+        assert column in steps.columns
+    assert steps["ms_pressure"].gt(0).all() and steps["ms_density_correction"].isna().all()
+    assert steps["dt"].sum() == pytest.approx(0.05)
+
+
+def test_density_histogram_counts_every_fluid_cell_at_each_output(python_run):
+    _, folder = python_run
+    hist = pd.read_csv(folder / "density_histogram.csv")
+    table = pd.read_csv(folder / "metrics.csv")
+    per_time = hist.groupby("time")["count"].sum().to_numpy()
+    np.testing.assert_array_equal(per_time, table["fluid_cells"].to_numpy())
+
+
+def test_summary_json_has_provenance_and_check_results(python_run):
+    _, folder = python_run
+    summary = json.loads((folder / "summary.json").read_text())
+    assert set(SUMMARY_KEYS) <= set(summary)
+    assert summary["solver"]["name"] == "python" and summary["solver"]["version"]
+    assert summary["status"] == "completed" and summary["checks_passed"] is True
+    assert summary["case_hash"] == load_case(DAM_BREAK_2D, SMALL_DAM).hash
+    assert {c["name"] for c in summary["checks"]} >= {"particle_count", "volume_drift_max"}
+    assert summary["final_metrics"]["time"] == pytest.approx(0.05)
+    for key in ("git", "machine", "compiler", "libraries", "python", "timestamp"):
+        assert key in summary["provenance"]
+    assert summary["provenance"]["machine"]["cores"] >= 1
+
+
+def test_no_temporary_file_is_left_behind(python_run):
+    _, folder = python_run
+    assert not [p for p in folder.iterdir() if p.name.startswith(".")]
+
+
+# --------------------------------------------------------------------------- folder and exit rules
+
+
+def run_cli(tmp_path, *extra, solver="python"):
+    return main(["run", str(DAM_BREAK_2D), "--solver", solver, "--out", str(tmp_path), *SMALL_ARGS,
+                 "--set", "time.end=0.01", *extra])
+
+
+def test_existing_run_folder_is_never_overwritten_without_the_flag(tmp_path, capsys):
+    assert run_cli(tmp_path) == 0
+    summary = tmp_path / "dam_break_2d" / "python" / "summary.json"
+    before = summary.read_bytes()
+    capsys.readouterr()
+    assert run_cli(tmp_path) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--overwrite" in err[0]
+    assert summary.read_bytes() == before
+    assert run_cli(tmp_path, "--overwrite") == 0
+    assert summary.read_bytes() != before  # a new timestamp and wall time
+
+
+def test_overwrite_removes_files_of_the_old_run(tmp_path):
+    assert run_cli(tmp_path, "--set", "time.end=0.03") == 0
+    folder = tmp_path / "dam_break_2d" / "python"
+    assert (folder / "grid_00003.vti").is_file()
+    assert run_cli(tmp_path, "--overwrite") == 0
+    assert not (folder / "grid_00003.vti").exists()
+
+
+def test_bad_override_exits_two_with_one_line_and_writes_nothing(tmp_path, capsys):
+    assert run_cli(tmp_path, "--set", "time.cfl=-1") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "time.cfl" in err[0] and "Traceback" not in err[0]
+    assert not (tmp_path / "dam_break_2d").exists()
+
+
+def test_bad_thread_count_exits_two(tmp_path, capsys):
+    assert run_cli(tmp_path, "--threads", "0") == 2
+    assert "--threads" in capsys.readouterr().err
+
+
+def test_failed_check_exits_one_and_is_recorded(tmp_path, capsys):
+    assert run_cli(tmp_path, "--set", "checks.volume_drift_max=1e-12") == 1
+    printed = capsys.readouterr().out
+    assert "volume_drift_max" in printed and "FAIL" in printed
+    summary = json.loads((tmp_path / "dam_break_2d" / "python" / "summary.json").read_text())
+    assert summary["checks_passed"] is False and summary["status"] == "completed"
+
+
+def test_non_tty_run_prints_one_line_per_solver(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("CI", "true")
+    assert run_cli(tmp_path) == 0
+    out = capsys.readouterr().out
+    assert out.count("dam_break_2d / python: completed") == 1
+
+
+# --------------------------------------------------------------------------- runner with fake solvers
+
+
+def test_crashed_run_exits_two_and_keeps_what_was_written(tmp_path, small_dam):
+    factory = lambda name, case, particles, threads=None: CrashingSolver(case, particles, threads)  # noqa: E731
+    result = runner.run_case(small_dam, "fake", tmp_path, solver_factory=factory)
+    assert result.status == "crashed" and result.exit_code == 2 and "below dt_min" in result.error
+    assert len(pd.read_csv(result.folder / "metrics.csv")) == 1  # the t = 0 output
+    assert len(pd.read_csv(result.folder / "steps.csv")) == 2  # the steps before the crash
+    summary = json.loads((result.folder / "summary.json").read_text())
+    assert summary["status"] == "crashed" and "RuntimeError" in summary["error"]
+    assert "Traceback" in (result.folder / "error.txt").read_text()
+    assert meshio.read(result.folder / "particles_00000.vtu").points.shape == (1600, 3)
+
+
+class InterruptedSolver(FakeSolver):
+    """Ctrl-C arrives during step 7."""
+
+    def step(self):
+        if self._steps == 6:
+            raise KeyboardInterrupt
+        return super().step()
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_complete_files(tmp_path, small_dam):
+    factory = lambda name, case, particles, threads=None: InterruptedSolver(case, particles, threads)  # noqa: E731
+    result = runner.run_case(small_dam, "fake", tmp_path, solver_factory=factory)
+    assert result.status == "interrupted" and result.exit_code == 2
+    table = pd.read_csv(result.folder / "metrics.csv")
+    assert list(table["step"]) == [0, 5]  # dt_max = 2 ms: 5 steps to t = 0.01
+    assert len(pd.read_csv(result.folder / "steps.csv")) == 6
+    assert [t for t, part, _ in read_pvd(result.folder / "series.pvd") if part == 0] == pytest.approx([0, 0.01])
+    assert not [p for p in result.folder.iterdir() if p.name.startswith(".")]
+
+
+def test_max_steps_ends_the_run_early_with_a_final_output(tmp_path):
+    loaded = load_case(DAM_BREAK_2D, [*SMALL_DAM, "time.max_steps=7"])
+    result = runner.run_case(loaded, "fake", tmp_path, solver_factory=fake_factory)
+    table = pd.read_csv(result.folder / "metrics.csv")
+    assert result.status == "completed" and list(table["step"]) == [0, 5, 7]
+    assert table["time"].iloc[-1] == pytest.approx(0.014)
+
+
+def test_gauges_add_level_columns(tmp_path):
+    loaded = load_case(DAM_BREAK_2D, [*SMALL_DAM, "measurements.gauges=[0.05,0.3]"])
+    result = runner.run_case(loaded, "fake", tmp_path, solver_factory=fake_factory)
+    table = pd.read_csv(result.folder / "metrics.csv")
+    assert table["level_0.05"].iloc[0] == pytest.approx(0.292)  # inside the column
+    assert table["level_0.3"].iloc[0] == 0.0  # dry floor
+
+
+def test_output_switches_drop_the_vtk_files(tmp_path):
+    loaded = load_case(DAM_BREAK_2D, [*SMALL_DAM, "output.particles=false", "output.grid=false"])
+    result = runner.run_case(loaded, "fake", tmp_path, solver_factory=fake_factory)
+    assert not list(result.folder.glob("*.vt?")) and (result.folder / "metrics.csv").is_file()
+
+
+def test_output_times_end_exactly_at_the_end_time(small_dam):
+    assert runner.output_times(small_dam.case) == pytest.approx([0.01, 0.02, 0.03, 0.04, 0.05])
+    odd = load_case(DAM_BREAK_2D, [*SMALL_DAM, "time.end=0.025"]).case
+    assert runner.output_times(odd) == pytest.approx([0.01, 0.02, 0.025])
+
+
+def test_unavailable_solver_is_refused_before_anything_is_written(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(runner.SOLVER_MODULES, "cpp", ("flipbench.no_such_module", "Nope"))
+    assert run_cli(tmp_path, solver="cpp") == 2
+    assert "not available" in capsys.readouterr().err
+    assert not (tmp_path / "dam_break_2d").exists()
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def frame(**columns):
+    base = {"time": [0.0, 0.1], "step": [0, 10], "particles": [10, 10], "particles_outside": [0, 0],
+            "volume_drift": [0.0, 0.01], "div_linf_norm": [math.nan, 1e-4], "rho_max": [1.0, 1.2],
+            "speed_max": [0.0, 0.5], "kinetic_energy": [0.0, 1.0], "potential_energy": [10.0, 8.0]}
+    base.update(columns)
+    return pd.DataFrame(base)
+
+
+def results_by_name(overrides, **columns):
+    case = load_case(DAM_BREAK_2D, [*SMALL_DAM, *overrides]).case
+    return {r.name: r for r in checks.evaluate_checks(case, frame(**columns))}
+
+
+def test_each_configured_check_passes_within_and_fails_beyond_its_limit():
+    limits = ["checks.volume_drift_max=0.02", "checks.divergence_linf_max=1e-3", "checks.density_max=1.3",
+              "checks.velocity_max=1.0", "checks.energy_growth_max=0.01"]
+    within = results_by_name(limits)
+    assert all(r.passed for r in within.values()), within
+    beyond = results_by_name(limits, volume_drift=[0.0, -0.03], div_linf_norm=[math.nan, 2e-3],
+                             rho_max=[1.0, 1.4], speed_max=[0.0, 2.0], kinetic_energy=[0.0, 3.0])
+    assert {n for n, r in beyond.items() if r.passed is False} == {
+        "volume_drift_max", "divergence_linf_max", "density_max", "velocity_max", "energy_growth_max"}
+
+
+def test_particle_count_fails_on_a_lost_or_escaped_particle():
+    assert results_by_name([], particles=[10, 9])["particle_count"].passed is False
+    assert results_by_name([], particles_outside=[0, 1])["particle_count"].passed is False
+    assert results_by_name([])["particle_count"].passed is True
+
+
+def test_a_nan_metric_fails_its_check():
+    result = results_by_name(["checks.volume_drift_max=0.5"], volume_drift=[0.0, math.nan])
+    assert result["volume_drift_max"].passed is False
+
+
+def test_reference_checks_use_the_registry_and_are_reported_when_unregistered(monkeypatch):
+    monkeypatch.setattr(checks, "REFERENCE_PLUGINS", ())
+    monkeypatch.setattr(checks, "REFERENCE_CHECKS", {})
+    overrides = ["checks.references={ritter_front: {rms_max: 0.5}, martin_moyce_1952_front: {rms_max: 0.3}}"]
+    results = results_by_name(overrides)
+    assert results["reference:ritter_front"].passed is None  # no evaluator yet: not a failure
+
+    @checks.register_reference("ritter_front")
+    def _ritter(ctx, spec):
+        return checks.CheckResult("reference:ritter_front", False, 0.9, spec.rms_max, "rms 0.9")
+
+    results = results_by_name(overrides)
+    assert results["reference:ritter_front"].passed is False
+    assert results["reference:martin_moyce_1952_front"].passed is None
+    assert not checks.all_passed(list(results.values()))
