@@ -62,6 +62,7 @@ class Views:
 class Measurement:
     row: dict[str, float]  # one metrics.csv row (without time, step, timing columns)
     histogram: np.ndarray  # counts per HISTOGRAM_EDGES bin
+    ratio: np.ndarray  # (nx, ny, nz) rho/rho0 of the positions, for grid_fields
 
 
 # --------------------------------------------------------------------------- grid
@@ -291,17 +292,20 @@ def measure(case: Case, views: Views, initial_volume: float | None = None,
     row["kinetic_energy"] = kinetic_energy(velocities, case)
     row["potential_energy"] = potential_energy(positions, case)
     row.update(dam_metrics(ratio, case))
-    return Measurement(row=row, histogram=density_histogram(ratio, fluid))
+    return Measurement(row=row, histogram=density_histogram(ratio, fluid), ratio=ratio)
 
 
-def grid_fields(case: Case, views: Views) -> dict[str, np.ndarray]:
+def grid_fields(case: Case, views: Views, ratio: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Cell fields written to grid_NNNNN.vti: density ratio, cell type, pressure, divergence.
 
     `velocity` (cell-centre average of the faces) is added when the faces exist.
+    `ratio` is density_ratio(positions) if already computed. Floats are float32
+    (the files are for viewing; metrics.csv holds the float64 numbers).
     """
     shape = case.cells
     positions = np.asarray(views.positions, dtype=np.float64)
-    fields: dict[str, np.ndarray] = {"density_ratio": density_ratio(positions, case)}
+    ratio = density_ratio(positions, case) if ratio is None else ratio
+    fields: dict[str, np.ndarray] = {"density_ratio": ratio}
     if views.cell_type is not None and np.size(views.cell_type) == math.prod(shape):
         fields["cell_type"] = np.asarray(views.cell_type, dtype=np.uint8)
     else:
@@ -318,4 +322,4 @@ def grid_fields(case: Case, views: Views) -> dict[str, np.ndarray]:
         fields["velocity"] = np.stack(centre, axis=-1)
     else:
         fields["divergence"] = np.zeros(shape)
-    return fields
+    return {k: v.astype(np.float32) if v.dtype.kind == "f" else v for k, v in fields.items()}

@@ -106,14 +106,17 @@ def prepare_run_folder(path: str | os.PathLike, overwrite: bool = False) -> Path
 
 def write_particles_vtu(path: str | os.PathLike, positions: np.ndarray,
                         point_data: dict[str, np.ndarray]) -> None:
-    """A point cloud (one VTK vertex per particle) with per-particle arrays, via meshio."""
+    """A point cloud (one VTK vertex per particle) with per-particle arrays, via meshio.
+
+    Uncompressed: particle coordinates barely compress, and zlib made writing ~15x slower.
+    """
     import meshio
 
     points = np.asarray(positions, dtype=np.float32).reshape(-1, 3)
     cells = [("vertex", np.arange(len(points), dtype=np.int64).reshape(-1, 1))]
     mesh = meshio.Mesh(points, cells, point_data={k: np.asarray(v) for k, v in point_data.items()})
     with atomic_path(path) as tmp:
-        meshio.write(tmp, mesh, file_format="vtu")
+        meshio.write(tmp, mesh, file_format="vtu", compression=None)
 
 
 _VTK_TYPES = {

@@ -140,10 +140,10 @@ class RunRecorder:
         self.metrics_rows.append(row)
         for lo, hi, count in zip(metrics.HISTOGRAM_EDGES[:-1], metrics.HISTOGRAM_EDGES[1:], measured.histogram):
             self.histogram_rows.append({"time": time, "step": step, "bin_lo": lo, "bin_hi": hi, "count": int(count)})
-        self._write_vtk(len(self.metrics_rows) - 1, time, views)
+        self._write_vtk(len(self.metrics_rows) - 1, time, views, measured.ratio)
         self.write_tables()
 
-    def _write_vtk(self, index: int, time: float, views: metrics.Views) -> None:
+    def _write_vtk(self, index: int, time: float, views: metrics.Views, ratio: np.ndarray) -> None:
         files = []
         if self.case.output.particles:
             name = f"particles_{index:05d}.vtu"
@@ -154,7 +154,8 @@ class RunRecorder:
             files.append(name)
         if self.case.output.grid:
             name = f"grid_{index:05d}.vti"
-            output.write_image_vti(self.folder / name, metrics.grid_fields(self.case, views), self.case.cell_size)
+            output.write_image_vti(self.folder / name, metrics.grid_fields(self.case, views, ratio),
+                                   self.case.cell_size)
             files.append(name)
         if files:
             self.series.add(time, files)
