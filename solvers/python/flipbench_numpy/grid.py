@@ -19,7 +19,8 @@ def flat_index(shape, i, j, k):
 
 
 def flatten(field: np.ndarray) -> np.ndarray:
-    """The flat vector of a 3D array in `flat_index` order (a view when possible)."""
+    """The flat vector of a 3D array in `flat_index` order: a copy for C-ordered arrays,
+    so never write through it."""
     return field.ravel(order="F")
 
 

@@ -44,7 +44,8 @@ def _pin_if_closed(grid, solve: np.ndarray, diag: np.ndarray, off) -> np.ndarray
     if has_dirichlet or not solve.any():
         return solve
     pinned = solve.copy()
-    flatten(pinned)[np.flatnonzero(flatten(solve))[0]] = False
+    lowest = np.flatnonzero(flatten(solve))[0]
+    pinned[np.unravel_index(lowest, solve.shape, order="F")] = False
     return pinned
 
 

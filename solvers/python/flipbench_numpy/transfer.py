@@ -69,7 +69,7 @@ class Stencil:
     def scatter_node_values(self, node_values: np.ndarray) -> np.ndarray:
         """Sum (8, N) per-node contributions into the 3D array."""
         total = np.bincount(self.index.ravel(), weights=node_values.ravel(), minlength=self.size)
-        return unflatten(total, self.shape)
+        return unflatten(total.astype(np.float64, copy=False), self.shape)  # int64 when N = 0
 
     def gather(self, field: np.ndarray) -> np.ndarray:
         """Interpolate a 3D array of this stencil's shape to the points."""
