@@ -1,0 +1,97 @@
+"""The C++ and the NumPy solver agree (issue 4, item 4).
+
+Both start from the harness's identical float32 particles. The C++ solver
+stores float32 (float64 reductions), the NumPy solver float64, so agreement is
+limited by float32 round-off, well below the tolerances here.
+
+- pic transfer, euler advection, tight solver tolerances: after 1 and after 10
+  steps, positions (matched row by row through `particle_ids`), cell densities
+  (the `density` views) and pressures agree to 1e-4, each measured as
+  max|a - b| / max|b| over the array (relative to the field's scale, so cells
+  where a field is ~0 do not divide by ~0).
+- flip with density correction `always`: after 10 steps the volume and the
+  maximum density (flipbench.metrics, from the positions) agree to 1e-3
+  relative, and the post-projection divergence (Linf over fluid cells, in
+  units of U/h) to 1e-3 absolute: it is ~0 in both, so a relative difference
+  would be meaningless.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flipbench import metrics, runner
+from flipbench.cases import load_case
+from flipbench.seeding import seed_particles
+from flipbench.solver_api import make_solver
+
+CASES = Path(__file__).resolve().parents[1] / "cases"
+CPP_PROBLEM = runner.solver_problem("cpp")
+pytestmark = pytest.mark.skipif(CPP_PROBLEM is not None, reason=str(CPP_PROBLEM))
+
+SCENES = {
+    "hydrostatic_tank": ("hydrostatic_tank", []),
+    "small_dam_break": ("dam_break_2d", ["domain.cells=[40,40,1]"]),
+    "small_dense_blob": ("dense_blob", ["domain.cells=[10,10,10]", "time.dt_max=0.002"]),
+}
+TIGHT = ["pressure.tolerance=1e-8", "pressure.max_iterations=2000",
+         "density_correction.tolerance=1e-8", "density_correction.max_iterations=2000"]
+PIC_EULER = ["transfer.scheme=pic", "advection=euler"] + TIGHT
+FLIP_ALWAYS = ["transfer.scheme=flip", "density_correction.mode=always", "effects=[gravity, pressure, density_correction]"]
+
+
+def both_solvers(scene: str, overrides: list[str]):
+    name, scene_overrides = SCENES[scene]
+    case = load_case(CASES / name, scene_overrides + overrides).case
+    particles = seed_particles(case)
+    return case, make_solver("cpp", case, particles), make_solver("python", case, particles)
+
+
+def relative_error(a, b) -> float:
+    """max|a - b| / max|b| (0 when both are 0)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    scale = np.abs(b).max() if b.size else 0.0
+    difference = np.abs(a - b).max() if b.size else 0.0
+    return float(difference / scale) if scale > 0 else float(difference)
+
+
+def in_input_order(solver, array) -> np.ndarray:
+    """Rows of a per-particle array sorted back to the input order."""
+    return np.asarray(array)[np.argsort(np.asarray(solver.particle_ids))]
+
+
+def advance(solvers, steps: int) -> None:
+    for _ in range(steps):
+        for solver in solvers:
+            solver.step()
+
+
+@pytest.mark.parametrize("scene", sorted(SCENES))
+def test_pic_euler_positions_densities_and_pressures_agree_after_1_and_10_steps(scene):
+    case, cpp, python = both_solvers(scene, PIC_EULER)
+    size = np.asarray(case.domain.size)
+    for done, steps in ((1, 1), (10, 9)):
+        advance((cpp, python), steps)
+        assert cpp.time == pytest.approx(python.time, rel=1e-6), f"after {done} steps"
+        x_cpp, x_py = in_input_order(cpp, cpp.positions), in_input_order(python, python.positions)
+        position_error = float((np.abs(x_cpp - x_py) / size).max())  # relative to the domain
+        errors = {
+            "positions": position_error,
+            "density": relative_error(cpp.density, python.density),
+            "pressure": relative_error(cpp.pressure, python.pressure),
+        }
+        assert max(errors.values()) <= 1e-4, f"after {done} steps: {errors}"
+
+
+@pytest.mark.parametrize("scene", sorted(SCENES))
+def test_flip_with_density_correction_always_agrees_on_volume_density_and_divergence(scene):
+    case, cpp, python = both_solvers(scene, FLIP_ALWAYS + TIGHT)
+    advance((cpp, python), 10)
+    rows = {s.name: metrics.measure(case, metrics.Views.of(s)).row for s in (cpp, python)}
+    cpp_row, python_row = rows["cpp"], rows["python"]
+    assert cpp_row["volume"] == pytest.approx(python_row["volume"], rel=1e-3)
+    assert cpp_row["rho_max"] == pytest.approx(python_row["rho_max"], rel=1e-3)
+    assert abs(cpp_row["div_linf_norm"] - python_row["div_linf_norm"]) <= 1e-3
