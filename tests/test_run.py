@@ -63,6 +63,14 @@ def test_grid_files_hold_the_cell_fields_and_match_metrics(python_run):
     assert fields["pressure"].max() > 0  # hydrostatic pressure under the column
 
 
+def test_initial_grid_marks_the_seeded_column_as_fluid(python_run):
+    _, folder = python_run
+    fields, _, _ = read_image_vti(folder / "grid_00000.vti")
+    expected = np.zeros((40, 40, 1), dtype=np.uint8)
+    expected[:10, :20] = 1  # the 0.146 x 0.292 m column on a 0.0146 m grid
+    np.testing.assert_array_equal(fields["cell_type"], expected)
+
+
 def test_grid_files_open_in_pyvista_as_paraview_would(python_run):
     pv = pytest.importorskip("pyvista", reason="pyvista is the optional `render` extra")
     _, folder = python_run

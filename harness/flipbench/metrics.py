@@ -295,18 +295,22 @@ def measure(case: Case, views: Views, initial_volume: float | None = None,
     return Measurement(row=row, histogram=density_histogram(ratio, fluid), ratio=ratio)
 
 
-def grid_fields(case: Case, views: Views, ratio: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def grid_fields(case: Case, views: Views, ratio: np.ndarray | None = None,
+                after_step: bool = True) -> dict[str, np.ndarray]:
     """Cell fields written to grid_NNNNN.vti: density ratio, cell type, pressure, divergence.
 
     `velocity` (cell-centre average of the faces) is added when the faces exist.
-    `ratio` is density_ratio(positions) if already computed. Floats are float32
-    (the files are for viewing; metrics.csv holds the float64 numbers).
+    `ratio` is density_ratio(positions) if already computed. The cell type is
+    the solver's after a step, and computed from the positions before the
+    first one. Floats are float32 (the files are for viewing; metrics.csv
+    holds the float64 numbers).
     """
     shape = case.cells
     positions = np.asarray(views.positions, dtype=np.float64)
     ratio = density_ratio(positions, case) if ratio is None else ratio
     fields: dict[str, np.ndarray] = {"density_ratio": ratio}
-    if views.cell_type is not None and np.size(views.cell_type) == math.prod(shape):
+    solver_cells = views.cell_type is not None and np.size(views.cell_type) == math.prod(shape)
+    if after_step and solver_cells:
         fields["cell_type"] = np.asarray(views.cell_type, dtype=np.uint8)
     else:
         solid = solid_mask(case)

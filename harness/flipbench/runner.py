@@ -140,10 +140,11 @@ class RunRecorder:
         self.metrics_rows.append(row)
         for lo, hi, count in zip(metrics.HISTOGRAM_EDGES[:-1], metrics.HISTOGRAM_EDGES[1:], measured.histogram):
             self.histogram_rows.append({"time": time, "step": step, "bin_lo": lo, "bin_hi": hi, "count": int(count)})
-        self._write_vtk(len(self.metrics_rows) - 1, time, views, measured.ratio)
+        self._write_vtk(len(self.metrics_rows) - 1, time, views, measured.ratio, step > 0)
         self.write_tables()
 
-    def _write_vtk(self, index: int, time: float, views: metrics.Views, ratio: np.ndarray) -> None:
+    def _write_vtk(self, index: int, time: float, views: metrics.Views, ratio: np.ndarray,
+                   after_step: bool) -> None:
         files = []
         if self.case.output.particles:
             name = f"particles_{index:05d}.vtu"
@@ -154,8 +155,8 @@ class RunRecorder:
             files.append(name)
         if self.case.output.grid:
             name = f"grid_{index:05d}.vti"
-            output.write_image_vti(self.folder / name, metrics.grid_fields(self.case, views, ratio),
-                                   self.case.cell_size)
+            fields = metrics.grid_fields(self.case, views, ratio, after_step)
+            output.write_image_vti(self.folder / name, fields, self.case.cell_size)
             files.append(name)
         if files:
             self.series.add(time, files)
@@ -272,6 +273,8 @@ def run_case(loaded: LoadedCase, solver_name: str, out_root: str | Path = "runs"
     try:
         solver = solver_factory(solver_name, case, seed_particles(case), threads=threads)
         recorder.header["solver"] = _solver_info(solver, solver_name)
+        if recorder.header["solver"]["threads"] is not None:  # what the solver actually uses
+            recorder.header["provenance"]["machine"]["threads"] = recorder.header["solver"]["threads"]
         _simulate(solver, recorder, on_step)
     except KeyboardInterrupt:
         status, error = "interrupted", "interrupted by the user (Ctrl-C)"
