@@ -91,7 +91,7 @@ def test_values_are_written_as_set_overrides(tmp_path):
 @pytest.mark.parametrize("body, message", [
     ("sweep: 2\nstudies: []\n", "sweep: must be 1"),
     ("sweep: 1\nstudies: []\n", "non-empty list"),
-    ("sweep: 1\nstudies:\n  - case: x\n    axes: {resolution: [0.5]}\n", "list of key=value"),
+    ("sweep: 1\nstudies:\n  - case: x\n    axes: {r: [[a=1], 0.5]}\n", "mixes override bundles"),
     ("sweep: 1\nstudies:\n  - case: x\n    design: random\n", "design: must be one of"),
     ("sweep: 1\nstudies:\n  - case: x\n    solver: [cpp]\n", "unknown key(s) solver"),
     ("sweep: 1\nstudies: [\n", "YAML syntax error"),

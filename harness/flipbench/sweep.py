@@ -13,8 +13,8 @@ study names a case, the solvers, fixed overrides and *axes*:
         set: [time.end=0.3]
         design: star                      # grid: every combination; star: one axis at a time
         axes:
-          transfer.scheme: [flip, pic, apic]    # a dotted key: each value becomes key=value
-          resolution:                           # a plain name: each value is a list of overrides
+          transfer.scheme: [flip, pic, apic]    # a case key: each value becomes key=value
+          resolution:                           # values that are lists of overrides: a bundle
             - [domain.refine=0.5]
             - [domain.refine=1.0, particles_per_cell=8]
 
@@ -90,20 +90,34 @@ def _value_text(value: Any) -> str:
     return yaml.safe_dump(value, default_flow_style=True, width=10**6).strip().removesuffix("...").strip()
 
 
+def _bundle(value: Any) -> tuple[str, tuple[str, ...]] | None:
+    """(label, overrides) if `value` is a bundle: a list of `key=value` strings, or {label, set}."""
+    if isinstance(value, dict) and set(value) == {"label", "set"}:
+        sets = value["set"]
+        if isinstance(sets, list) and all(isinstance(v, str) and "=" in v for v in sets):
+            return str(value["label"]), tuple(sets)
+        return None
+    if isinstance(value, list) and value and all(isinstance(v, str) and "=" in v for v in value):
+        return " ".join(value), tuple(value)
+    return None
+
+
 def _axis_options(name: str, values: Any, where: str) -> list[tuple[str, tuple[str, ...]]]:
-    """(label, overrides) per value of one axis."""
+    """(label, overrides) per value of one axis.
+
+    A value that is a bundle of overrides (a list of `key=value` strings, or a
+    mapping {label, set: [...]}) makes the axis name only a label; any other
+    value `v` becomes the single override `name=v`.
+    """
     if not isinstance(values, list) or not values:
         raise SweepError(f"{where}: axis '{name}' must be a non-empty list of values")
-    options = []
-    for value in values:
-        if "." in name:
-            options.append((_value_text(value), (f"{name}={_value_text(value)}",)))
-            continue
-        if not (isinstance(value, list) and value and all(isinstance(v, str) and "=" in v for v in value)):
-            raise SweepError(f"{where}: axis '{name}' has no dotted key, so each value must be a list "
-                             f"of key=value overrides (got {value!r})")
-        options.append((" ".join(value), tuple(value)))
-    return options
+    bundles = [_bundle(v) for v in values]
+    if all(b is not None for b in bundles):
+        return bundles  # type: ignore[return-value]
+    if any(b is not None for b in bundles) or any(isinstance(v, dict) for v in values):
+        raise SweepError(f"{where}: axis '{name}' mixes override bundles and plain values "
+                         f"(a bundle is a list of key=value strings or {{label, set}})")
+    return [(_value_text(v), (f"{name}={_value_text(v)}",)) for v in values]
 
 
 def _combinations(axes: dict[str, list], design: str) -> Iterator[list[tuple[str, str, tuple[str, ...]]]]:

@@ -116,7 +116,6 @@ def interleaved_order(variants: Sequence[T], repeat: int) -> list[T]:
     return list(variants[shift:]) + list(variants[:shift])
 
 
-def warm_median_ms(step_ns: Sequence[int], warmup: int) -> float:
-    """Median step time in ms after dropping the first `warmup` steps (all of them if too few)."""
-    values = list(step_ns[warmup:]) if len(step_ns) > warmup else list(step_ns)
-    return float(np.median(values)) / 1e6 if values else float("nan")
+def after_warmup(values: Sequence[float], warmup: int) -> list[float]:
+    """The values after the first `warmup` (all of them when there are too few)."""
+    return list(values[warmup:]) if len(values) > warmup else list(values)

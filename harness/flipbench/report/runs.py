@@ -118,13 +118,21 @@ def stage_medians_ms(record: RunRecord, warmup: int = 0) -> dict[str, float]:
 # --------------------------------------------------------------------------- sweep points
 
 
-def _validation_errors(loaded: LoadedCase, folder) -> dict[str, float]:
-    """Errors against the references (validation module); {} where it offers none for this case."""
-    try:
-        from ..references import errors_for_run  # the validation engineer's entry point
-    except ImportError:
-        return {}
-    return dict(errors_for_run(loaded.case, folder))
+def validation_errors(loaded: LoadedCase, frame, folder) -> dict[str, float]:
+    """RMS error against every reference that applies (references module), keyed `<reference>`.
+
+    A reference with several rows (Lobovsky's gauges) gets one key per row;
+    rows with no points (a stored file missing) are left out.
+    """
+    from ..references import evaluate_references
+
+    table = evaluate_references(loaded.case, frame, folder)
+    errors: dict[str, float] = {}
+    for row in table.itertuples(index=False):
+        if row.points and row.points > 0:
+            many = int((table["reference"] == row.reference).sum()) > 1
+            errors[f"{row.reference}:{row.metric}" if many else row.reference] = float(row.rms)
+    return errors
 
 
 def measure_point(case_path: str, solver: str, overrides: list[str], threads: int | None) -> dict:
@@ -142,7 +150,7 @@ def measure_point(case_path: str, solver: str, overrides: list[str], threads: in
         folder = result.folder
         frame = pd.read_csv(folder / "metrics.csv")
         steps = pd.read_csv(folder / "steps.csv")
-        errors = _validation_errors(loaded, folder)
+        errors = validation_errors(loaded, frame, folder)
     return point_scalars(loaded, result.summary, frame, steps, errors)
 
 

@@ -1,0 +1,176 @@
+"""Accuracy vs cost: validation error against wall time per simulated second, and its Pareto front.
+
+Input: the records of a sweep (flipbench.sweep), whose point function
+(report.runs.measure_point) returns `wall_s_per_sim_s` and one `err_<reference>`
+RMS error per reference that applies to the case (references module), plus
+the volume drift. Per study, the *primary error* is the first reference in
+PRIMARY_ERRORS that the points report; the Pareto front is the set of points
+that no other point beats on both cost and that error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from . import plots
+
+#: Error columns in order of preference for the front: the experiment first, then analytics.
+PRIMARY_ERRORS = (
+    "err_martin_moyce_1952_front",
+    "err_taylor_green_energy",
+    "err_martin_moyce_1952_height",
+    "err_lobovsky_2014_levels",
+    "volume_drift_abs_max",
+)
+ERROR_NAMES = {
+    "err_martin_moyce_1952_front": "front error vs Martin & Moyce (RMS, Z)",
+    "err_martin_moyce_1952_height": "column height error vs Martin & Moyce (RMS, H/(n²a))",
+    "err_ritter_front": "front error vs Ritter (RMS, Z)",
+    "err_taylor_green_energy": "Taylor-Green energy error vs analytic (RMS of E/E0)",
+    "err_jaxcfd_taylor_green_energy": "Taylor-Green energy error vs jax-cfd (RMS of E/E0)",
+    "volume_drift_abs_max": "max |volume drift|",
+}
+COST = "wall_s_per_sim_s"
+
+
+@dataclass
+class Study:
+    name: str
+    frame: pd.DataFrame  # one row per successful point: labels, cost, errors
+    axes: list[str]
+    error: str  # the primary error column
+
+    @property
+    def front(self) -> pd.DataFrame:
+        mask = pareto_mask(self.frame[COST].to_numpy(), self.frame[self.error].to_numpy())
+        return self.frame[mask].sort_values(COST)
+
+
+def pareto_mask(cost: np.ndarray, error: np.ndarray) -> np.ndarray:
+    """True for points not dominated (another point no worse in both and better in one)."""
+    cost, error = np.asarray(cost, dtype=np.float64), np.asarray(error, dtype=np.float64)
+    ok = np.isfinite(cost) & np.isfinite(error)
+    keep = np.zeros(cost.size, dtype=bool)
+    for i in np.flatnonzero(ok):
+        no_worse = ok & (cost <= cost[i]) & (error <= error[i])
+        better = (cost < cost[i]) | (error < error[i])
+        keep[i] = not np.any(no_worse & better)
+    return keep
+
+
+def studies_from_records(records: list[dict]) -> list[Study]:
+    """Group the successful points of a sweep by study and pick each study's primary error."""
+    by_study: dict[str, list[dict]] = {}
+    axes: dict[str, list[str]] = {}
+    for record in records:
+        if "result" not in record:
+            continue
+        point = record["point"]
+        row = {"solver": point["solver"], **{a: v for a, v in point["labels"]}, **record["result"]}
+        row["point"] = point_label(point["labels"])
+        by_study.setdefault(point["study"], []).append(row)
+        axes.setdefault(point["study"], [a for a, _ in point["labels"]])
+    studies = []
+    for name, rows in by_study.items():
+        frame = pd.DataFrame(rows)
+        error = next((c for c in PRIMARY_ERRORS if c in frame and frame[c].notna().any()), None)
+        if error is not None:
+            studies.append(Study(name, frame, axes[name], error))
+    return studies
+
+
+def point_label(labels: list) -> str:
+    return ", ".join(f"{axis}={value}" for axis, value in labels) or "baseline"
+
+
+def error_columns(frame: pd.DataFrame) -> list[str]:
+    return [c for c in frame.columns if c.startswith("err_")] + ["volume_drift_abs_max"]
+
+
+def front_rows(study: Study) -> list[dict]:
+    rows = []
+    for _, r in study.front.iterrows():
+        row = {"study": study.name, "solver": r["solver"], **{a: r[a] for a in study.axes},
+               "s_per_sim_s": r[COST], "ms_per_step": r["ms_per_step_median"]}
+        row.update({c: r[c] for c in error_columns(study.frame) if c in r})
+        rows.append(row)
+    return rows
+
+
+def pareto_figure(studies: list[Study]):
+    fig, axes = plots.subplots(len(studies), columns=2, size=(6.0, 4.4))
+    for ax, study in zip(axes, studies):
+        frame, front = study.frame, study.front
+        ax.scatter(frame[COST], frame[study.error], color="#999999", s=22, label="sweep point", zorder=2)
+        ax.step(front[COST], front[study.error], where="post", color="#d62728", linewidth=1.5,
+                marker="o", label="Pareto front", zorder=3)
+        for _, r in front.iterrows():
+            ax.annotate(_short(r["point"]), (r[COST], r[study.error]), fontsize=6.5,
+                        xytext=(4, 3), textcoords="offset points")
+        ax.set_xscale("log")
+        ax.set_xlabel("wall time per simulated second [s]")
+        ax.set_ylabel(ERROR_NAMES.get(study.error, study.error), fontsize=8)
+        ax.set_title(study.name, fontsize=10)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _short(label: str) -> str:
+    return label.replace("density_correction.", "dc.").replace("transfer.scheme=", "").replace("domain.", "")
+
+
+# --------------------------------------------------------------------------- the paragraph
+
+
+def _percent(a: float, b: float) -> float:
+    return 100.0 * (a / b - 1.0) if b else math.nan
+
+
+def _change(before: float, after: float) -> str:
+    if not (math.isfinite(before) and math.isfinite(after)):
+        return "an error that could not be measured"
+    if before == 0:
+        return f"an error of {after:.3g} (from 0)"
+    ratio = after / before
+    if 0.9 <= ratio <= 1.1:
+        return f"about the same error ({before:.3g} to {after:.3g})"
+    verb = "cuts" if ratio < 1 else "raises"
+    return f"{verb} the error from {before:.3g} to {after:.3g} ({ratio:.2g}x)"
+
+
+def baseline_of(study: Study) -> pd.Series | None:
+    """The star design's baseline: the first point (every axis at its first value)."""
+    return study.frame.iloc[0] if len(study.frame) else None
+
+
+def paragraph(study: Study) -> str:
+    """Plain language, from the numbers: the front's ends, then each variant against the baseline."""
+    front = study.front
+    what = ERROR_NAMES.get(study.error, study.error)
+    if front.empty:
+        return f"{study.name}: no point has both a cost and a {what}."
+    cheap, best = front.iloc[0], front.sort_values(study.error).iloc[0]
+    parts = [f"In {study.name} (measured by {what}), the cheapest point on the Pareto front is "
+             f"{cheap['point']} at {cheap[COST]:.3g} s of wall time per simulated second with an error of "
+             f"{cheap[study.error]:.3g}; the most accurate is {best['point']} at {best[COST]:.3g} s/s "
+             f"with {best[study.error]:.3g}."]
+    base = baseline_of(study)
+    for _, r in study.frame.iloc[1:].iterrows():
+        changed = [a for a in study.axes if r[a] != base[a]]
+        if len(changed) != 1 or r["solver"] != base["solver"]:
+            continue  # a grid design point: no single-axis reading
+        axis = changed[0]
+        cost = _percent(r[COST], base[COST])
+        direction = "more" if cost >= 0 else "less"
+        parts.append(f"{axis}={r[axis]} instead of {base[axis]} costs {abs(cost):.0f} % {direction} per "
+                     f"simulated second and {_change(base[study.error], r[study.error])}.")
+    on_front = len(front)
+    parts.append(f"{on_front} of {len(study.frame)} points are on the front; the others are beaten on both "
+                 f"cost and error by some front point.")
+    return " ".join(parts)

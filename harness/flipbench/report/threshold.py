@@ -1,0 +1,199 @@
+"""The threshold report: the thesis's Table 4 (density correction always vs adaptive), done properly.
+
+For one case and solver, every density-correction mode is run `repeats`
+times. Within a repeat the modes are stepped in lockstep (one step each, in
+turn), and the order rotates between repeats (timing.interleaved_order), so
+drift of a shared machine hits every mode alike. A run's cost is its mean
+ms/step (total step time / steps: adaptive steps are bimodal, triggered or
+not, and a per-run median would land on one mode of that mix); the table
+gives the median of those over the repeats with its order-statistic 95 %
+interval, the share of steps in which the correction ran, the speed-up of
+adaptive over always as the thesis defines it (1 - t_adaptive / t_always,
+bootstrap interval) and what each mode costs in accuracy, from the metrics
+sampled during the first repeat.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import metrics, timing
+from ..cases import LoadedCase, load_case
+from ..solver_api import make_solver
+from . import plots
+from .runs import RunRecord, SolverFactory, TimedRun
+
+#: Mode -> the overrides that select it. "off" keeps the stage listed but never runs it.
+MODES: dict[str, tuple[str, ...]] = {
+    "off": ("density_correction.mode=off",),
+    "always": ("density_correction.mode=always", "density_correction.scope=global"),
+    "adaptive": ("density_correction.mode=adaptive", "density_correction.scope=global"),
+    "adaptive local": ("density_correction.mode=adaptive", "density_correction.scope=local"),
+}
+#: The thesis's claim (Table 4: 0.0451 s always vs 0.0357 s adaptive per frame).
+THESIS_SPEEDUP = 1.0 - 0.0357 / 0.0451
+
+
+@dataclass(frozen=True)
+class ThresholdSpec:
+    case: str  # case folder
+    solver: str
+    overrides: tuple[str, ...] = ()  # the variant (smaller grids for the Python solver), time window
+    variant: str = "as in the case file"  # what the overrides change, in words, for the table
+    repeats: int = 5
+    threads: int | None = None
+
+
+@dataclass
+class ModeRuns:
+    mode: str
+    loaded: LoadedCase
+    records: list[RunRecord] = field(default_factory=list)
+
+    @property
+    def run_costs_ms(self) -> list[float]:
+        """Mean ms/step of each run."""
+        return [float(np.mean(r.total_ms)) if r.total_ms else math.nan for r in self.records]
+
+    @property
+    def sampled(self) -> RunRecord:
+        return self.records[0]  # repeat 0 samples every output interval
+
+
+@dataclass
+class ThresholdResult:
+    spec: ThresholdSpec
+    case_name: str
+    particles: int
+    cells: tuple[int, int, int]
+    modes: dict[str, ModeRuns]
+
+    def speedup(self, mode: str = "adaptive", against: str = "always") -> timing.Interval:
+        if mode not in self.modes or against not in self.modes:
+            return timing.Interval(math.nan, math.nan, math.nan, 0, 0.0)
+        ratio = timing.ratio_interval(self.modes[mode].run_costs_ms, self.modes[against].run_costs_ms)
+        return timing.speedup(ratio)
+
+
+def mode_overrides(loaded: LoadedCase, mode: str) -> list[str]:
+    """The mode's overrides, adding the density_correction effect when the case lacks it."""
+    effects = list(loaded.case.effects)
+    extra = [] if "density_correction" in effects else [f"effects=[{', '.join(effects + ['density_correction'])}]"]
+    return extra + list(MODES[mode])
+
+
+def run_threshold(spec: ThresholdSpec, factory: SolverFactory = make_solver,
+                  modes: tuple[str, ...] = tuple(MODES)) -> ThresholdResult:
+    base = load_case(spec.case, list(spec.overrides))
+    runs = {m: ModeRuns(m, load_case(spec.case, list(spec.overrides) + mode_overrides(base, m))) for m in modes}
+    particles = 0
+    for repeat in range(spec.repeats):
+        order = timing.interleaved_order(list(modes), repeat)
+        # Later repeats sample only t = 0 and the end: they are there for the timings.
+        timed = {m: TimedRun(runs[m].loaded, spec.solver, spec.threads,
+                             None if repeat == 0 else 2 * base.case.time.end + 1.0, factory)
+                 for m in order}
+        particles = int(len(next(iter(timed.values())).solver.positions))
+        while not all(t.finished for t in timed.values()):
+            for mode in order:
+                if not timed[mode].finished:
+                    timed[mode].step()
+        for mode in order:
+            runs[mode].records.append(timed[mode].record)
+    return ThresholdResult(spec, base.case.name, particles, base.case.cells, runs)
+
+
+# --------------------------------------------------------------------------- tables
+
+
+def table_rows(result: ThresholdResult) -> list[dict]:
+    rows = []
+    for mode, runs in result.modes.items():
+        cost = timing.median_interval(runs.run_costs_ms)
+        sampled = runs.sampled
+        speed = result.speedup(mode) if mode.startswith("adaptive") else None
+        steps = [len(r.steps) for r in runs.records]
+        rows.append({
+            "case": result.case_name,
+            "solver": result.spec.solver,
+            "variant": result.spec.variant,
+            "particles": result.particles,
+            "mode": mode,
+            "ms_per_step": cost.median,
+            "ci95_low": cost.low,
+            "ci95_high": cost.high,
+            "ci_coverage": cost.coverage,
+            "runs": cost.n,
+            "steps_per_run": int(np.median(steps)) if steps else 0,
+            "dc_share": float(np.mean([r.triggered_share for r in runs.records])),
+            "speedup_vs_always": speed.median if speed else math.nan,
+            "speedup_low": speed.low if speed else math.nan,
+            "speedup_high": speed.high if speed else math.nan,
+            "rho_max": sampled.worst("rho_max"),
+            "rho_p99": sampled.worst("rho_p99"),
+            "volume_drift_max": sampled.worst("volume_drift", absolute=True),
+            "div_linf_norm_max": sampled.worst("div_linf_norm"),
+        })
+    return rows
+
+
+def headline(result: ThresholdResult) -> str:
+    """One sentence: adaptive vs always for this case and solver, next to the thesis's number."""
+    s = result.speedup("adaptive")
+    if s.n == 0 or not math.isfinite(s.median):
+        return f"{result.case_name} ({result.spec.solver}): no adaptive/always comparison."
+    share = float(np.mean([r.triggered_share for r in result.modes["adaptive"].records]))
+    return (f"{result.case_name} on {result.spec.solver} ({result.particles:,} particles, "
+            f"{'x'.join(map(str, result.cells))} cells): adaptive is {100 * s.median:.1f} % faster than always "
+            f"(95 % interval {100 * s.low:.1f} to {100 * s.high:.1f} %, {s.n} interleaved runs each; "
+            f"the correction ran in {100 * share:.0f} % of steps); the thesis reports "
+            f"{100 * THESIS_SPEEDUP:.2f} %.")
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def max_density_figure(results: list[ThresholdResult]):
+    fig, axes = plots.subplots(len(results), columns=2)
+    for ax, result in zip(axes, results):
+        for mode, runs in result.modes.items():
+            t = [s.row["time"] for s in runs.sampled.samples]
+            rho = [s.row["rho_max"] for s in runs.sampled.samples]
+            ax.plot(t, rho, label=mode, color=plots.mode_colour(mode), marker=".", linewidth=1.2)
+        ax.set_title(f"{result.case_name} · {result.spec.solver} ({result.particles:,} particles)", fontsize=10)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("max ρ/ρ0 over fluid cells")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def histogram_times(result: ThresholdResult, count: int = 3) -> list[float]:
+    """Sample times for the histograms: the first after t = 0, the middle one, the last."""
+    times = [s.row["time"] for s in next(iter(result.modes.values())).sampled.samples][1:]
+    if not times:
+        return []
+    picks = sorted({times[0], times[len(times) // 2], times[-1]})
+    return picks[:count]
+
+
+def histogram_figure(result: ThresholdResult):
+    times = histogram_times(result)
+    fig, axes = plots.subplots(max(1, len(times)), columns=3, size=(4.4, 3.2))
+    for ax, t in zip(axes, times):
+        upper = 2.0
+        for mode, runs in result.modes.items():
+            sample = min(runs.sampled.samples, key=lambda s: abs(s.row["time"] - t))
+            plots.histogram_steps(ax, metrics.HISTOGRAM_EDGES, sample.histogram, mode, plots.mode_colour(mode))
+            upper = max(upper, plots.occupied_upper_edge(metrics.HISTOGRAM_EDGES, sample.histogram))
+        ax.set_xlim(0, upper)
+        ax.set_title(f"{result.case_name} · {result.spec.solver} · t = {t:.3g} s", fontsize=9)
+        ax.set_xlabel("ρ/ρ0")
+        ax.set_ylabel("fraction of fluid cells")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
