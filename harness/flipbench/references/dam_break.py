@@ -51,9 +51,11 @@ class DamScales:
 
 
 def dam_scales(case: Case) -> DamScales | None:
+    """The column's scales, or None when the dry-bed references do not apply (no dam measured,
+    no gravity, or obstacles in the way of the surge)."""
     dam = case.measurements.dam
     g = float(np.linalg.norm(case.physics.gravity))
-    if dam is None or g == 0:
+    if dam is None or g == 0 or case.obstacles:
         return None
     return DamScales(dam.width, dam.height, g, case.domain.size[0])
 
@@ -105,11 +107,13 @@ def martin_moyce_height(case: Case, metrics: pd.DataFrame) -> list[ErrorRow]:
 
 def ritter_front(case: Case, metrics: pd.DataFrame) -> list[ErrorRow]:
     """Z against Ritter's dry-bed front Z = 1 + 2T (an upper bound: the bias is expected < 0),
-    at the run's output times after t = 0 and before its front reaches the far wall."""
+    at the run's output times after t = 0, before the run's front reaches the far wall and
+    while Ritter's front is inside the tank (T < (L/a - 1)/2)."""
     scales = dam_scales(case)
     if scales is None:
         return []
     T, t_end = _front_window(metrics, scales)
+    t_end = min(t_end, (scales.tank_length / scales.a - 1) / 2)
     later = T > 0
     return [compare_on_run_times(
         "ritter_front", "front Z(T) vs 1 + 2T", "Z = x/a vs T = n t sqrt(g/a)",

@@ -1,0 +1,545 @@
+"""interFoam (OpenFOAM v1912, Debian package `openfoam`) run from a flipbench case file.
+
+    result = run_openfoam(loaded_case, cells_x=88)   # writes an interFoam case, runs it
+    write_reference(result)                          # reference/openfoam/<case>.csv + .json
+
+The interFoam case is the laminar damBreak tutorial's numerics (fvSchemes,
+fvSolution, PIMPLE settings, water/air properties, wall conditions, an open
+`atmosphere` top) on the case's own geometry: the domain's x-y extent on a
+uniform grid of cubes one cell thick (empty front and back: 2D), the fluid
+boxes set by setFields, obstacles cut out of the mesh, gravity from the case.
+Obstacle cells are those whose centre lies in the box, as in the harness
+(metrics.solid_mask), so the OpenFOAM grid is the harness grid at another h.
+Departures from the tutorial: uniform mesh (the tutorial's is graded around
+its obstacle), writes every 0.01 s, no sampling include.
+
+Front position and column height use the harness definitions
+(metrics.front_x / column_height) on that cell grid, alpha.water >= 0.5
+counting as liquid, so they are measured exactly as the particle runs are.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import metrics
+from .schema import Case, Domain
+
+TOOLS = ("blockMesh", "setFields", "interFoam", "postProcess")
+WM_PROJECT_DIR = "/usr/share/openfoam"
+WRITE_INTERVAL = 0.01  # [s]
+#: The tutorial's fluids (transportProperties); the water density comes from the case.
+WATER_NU, AIR_NU, AIR_RHO, SIGMA = 1e-6, 1.48e-5, 1.0, 0.07
+WALL_CONDITIONS = ("noSlip", "slip")
+
+
+class OpenFoamMissing(Exception):
+    """The OpenFOAM executables are not on PATH."""
+
+
+class OpenFoamFailed(Exception):
+    """A tool exited non-zero, or the case cannot be expressed as a 2D interFoam case."""
+
+
+@dataclass(frozen=True)
+class FoamGrid:
+    """The uniform 2D cell grid: nx x ny cubes of size h; solid[i, j] cells are not in the mesh."""
+
+    nx: int
+    ny: int
+    h: float
+    solid: np.ndarray  # (nx, ny) bool
+
+    @property
+    def cells(self) -> int:
+        return int(self.nx * self.ny - self.solid.sum())
+
+
+@dataclass(frozen=True)
+class FoamResult:
+    case: Case
+    grid: FoamGrid
+    walls: str
+    series: pd.DataFrame  # time, front_x, column_height[, level_<x>]
+    version: str
+    wall_time_s: float
+    folder: Path
+
+
+def require_openfoam() -> None:
+    missing = [tool for tool in TOOLS if shutil.which(tool) is None]
+    if missing:
+        raise OpenFoamMissing(
+            f"OpenFOAM not found ({', '.join(missing)} not on PATH): install it with "
+            "`apt-get install -y openfoam` (Debian package, v1912)")
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+def foam_grid(case: Case, cells_x: int) -> FoamGrid:
+    """The grid for `case` with `cells_x` cells along x (cubes, so ny follows from the height)."""
+    lx, ly, lz = case.domain.size
+    g = np.asarray(case.physics.gravity, float)
+    if g[2] != 0:
+        raise OpenFoamFailed("a 2D interFoam case needs gravity in the x-y plane")
+    h = lx / cells_x
+    ny = round(ly / h)
+    if abs(ny * h - ly) > 1e-6 * ly:
+        raise OpenFoamFailed(f"{cells_x} cells along x give h = {h:.6g} m, which does not divide "
+                             f"the height {ly} m (pick a multiple of {lx / ly:g})")
+    solid = np.zeros((cells_x, ny), dtype=bool)
+    centres_x, centres_y = (np.arange(cells_x) + 0.5) * h, (np.arange(ny) + 0.5) * h
+    for box in case.obstacles:
+        if box.min[2] > 1e-9 * lz or box.max[2] < lz * (1 - 1e-9):
+            raise OpenFoamFailed("an obstacle does not span the slab in z: not a 2D case")
+        inside_x = (centres_x >= box.min[0]) & (centres_x < box.max[0])
+        inside_y = (centres_y >= box.min[1]) & (centres_y < box.max[1])
+        solid |= inside_x[:, None] & inside_y[None, :]
+    return FoamGrid(cells_x, ny, h, solid)
+
+
+def _breaks(solid: np.ndarray, axis: int, n: int) -> list[int]:
+    """Grid lines where the solid pattern changes along `axis`, plus both ends."""
+    profile = solid if axis == 0 else solid.T
+    change = np.flatnonzero(np.any(profile[1:] != profile[:-1], axis=1)) + 1
+    return sorted({0, n, *change.tolist()})
+
+
+def blocks(grid: FoamGrid) -> tuple[list[int], list[int], list[tuple[int, int]]]:
+    """x and y grid lines and the (a, b) indices of the blocks between them that are not solid."""
+    xs, ys = _breaks(grid.solid, 0, grid.nx), _breaks(grid.solid, 1, grid.ny)
+    kept = [(a, b) for a in range(len(xs) - 1) for b in range(len(ys) - 1)
+            if not grid.solid[xs[a], ys[b]]]
+    return xs, ys, kept
+
+
+# --------------------------------------------------------------------------- dictionaries
+
+HEADER = """FoamFile
+{{
+    version     2.0;
+    format      ascii;
+    class       {cls};
+    location    "{location}";
+    object      {name};
+}}
+// written by flipbench from the case file; numerics as interFoam/laminar/damBreak
+
+"""
+
+
+def _dictionary(cls: str, location: str, name: str, body: str) -> str:
+    return HEADER.format(cls=cls, location=location, name=name) + body.strip() + "\n"
+
+
+def _vertex(xs: list[int], ys: list[int]):
+    return lambda a, b, c: (c * len(ys) + b) * len(xs) + a
+
+
+def block_mesh_dict(grid: FoamGrid) -> str:
+    """Vertices in cell units (scale h); one hex per non-solid block; walls, atmosphere, empty."""
+    xs, ys, kept = blocks(grid)
+    v = _vertex(xs, ys)
+    vertices = [f"    ({x} {y} {z})" for z in (0, 1) for y in ys for x in xs]
+    hexes, walls, top = [], [], []
+    solid_block = {(a, b) for a in range(len(xs) - 1) for b in range(len(ys) - 1)} - set(kept)
+    for a, b in kept:
+        corners = [v(a, b, 0), v(a + 1, b, 0), v(a + 1, b + 1, 0), v(a, b + 1, 0)]
+        corners += [c + len(xs) * len(ys) for c in corners]
+        hexes.append(f"    hex ({' '.join(map(str, corners))}) ({xs[a + 1] - xs[a]} {ys[b + 1] - ys[b]} 1) "
+                     "simpleGrading (1 1 1)")
+        sides = {  # neighbour block -> face (vertex list)
+            (a - 1, b): (v(a, b, 0), v(a, b, 1), v(a, b + 1, 1), v(a, b + 1, 0)),
+            (a + 1, b): (v(a + 1, b, 0), v(a + 1, b + 1, 0), v(a + 1, b + 1, 1), v(a + 1, b, 1)),
+            (a, b - 1): (v(a, b, 0), v(a + 1, b, 0), v(a + 1, b, 1), v(a, b, 1)),
+            (a, b + 1): (v(a, b + 1, 0), v(a, b + 1, 1), v(a + 1, b + 1, 1), v(a + 1, b + 1, 0)),
+        }
+        for (na, nb), face in sides.items():
+            text = f"            ({' '.join(map(str, face))})"
+            if nb == len(ys) - 1:
+                top.append(text)  # the open top, as the tutorial's atmosphere patch
+            elif na < 0 or na == len(xs) - 1 or nb < 0 or (na, nb) in solid_block:
+                walls.append(text)
+    body = f"""
+scale {grid.h!r};
+
+vertices
+(
+{chr(10).join(vertices)}
+);
+
+blocks
+(
+{chr(10).join(hexes)}
+);
+
+edges ();
+
+defaultPatch {{ name frontAndBack; type empty; }}
+
+boundary
+(
+    walls
+    {{
+        type wall;
+        faces
+        (
+{chr(10).join(walls)}
+        );
+    }}
+    atmosphere
+    {{
+        type patch;
+        faces
+        (
+{chr(10).join(top)}
+        );
+    }}
+);
+
+mergePatchPairs ();
+"""
+    return _dictionary("dictionary", "system", "blockMeshDict", body)
+
+
+def set_fields_dict(case: Case) -> str:
+    """alpha.water = 1 and the shape's velocity in every fluid box (cells selected by centre)."""
+    regions = []
+    for shape in case.fluid:
+        lo, hi = shape.box.min, shape.box.max
+        ux, uy, _ = shape.velocity
+        regions.append(f"""    boxToCell
+    {{
+        box ({lo[0]!r} {lo[1]!r} -1) ({hi[0]!r} {hi[1]!r} 1);
+        fieldValues
+        (
+            volScalarFieldValue alpha.water 1
+            volVectorFieldValue U ({ux!r} {uy!r} 0)
+        );
+    }}""")
+    body = f"""
+defaultFieldValues
+(
+    volScalarFieldValue alpha.water 0
+    volVectorFieldValue U (0 0 0)
+);
+
+regions
+(
+{chr(10).join(regions)}
+);
+"""
+    return _dictionary("dictionary", "system", "setFieldsDict", body)
+
+
+def control_dict(case: Case) -> str:
+    body = f"""
+application     interFoam;
+startFrom       startTime;
+startTime       0;
+stopAt          endTime;
+endTime         {case.time.end!r};
+deltaT          0.001;
+writeControl    adjustable;
+writeInterval   {WRITE_INTERVAL!r};
+purgeWrite      0;
+writeFormat     ascii;
+writePrecision  6;
+writeCompression off;
+timeFormat      general;
+timePrecision   6;
+runTimeModifiable no;
+adjustTimeStep  yes;
+maxCo           1;
+maxAlphaCo      1;
+maxDeltaT       1;
+"""
+    return _dictionary("dictionary", "system", "controlDict", body)
+
+
+FV_SCHEMES = """
+ddtSchemes { default Euler; }
+gradSchemes { default Gauss linear; }
+divSchemes
+{
+    div(rhoPhi,U)  Gauss linearUpwind grad(U);
+    div(phi,alpha)  Gauss vanLeer;
+    div(phirb,alpha) Gauss linear;
+    div(((rho*nuEff)*dev2(T(grad(U))))) Gauss linear;
+}
+laplacianSchemes { default Gauss linear corrected; }
+interpolationSchemes { default linear; }
+snGradSchemes { default corrected; }
+"""
+
+FV_SOLUTION = """
+solvers
+{
+    "alpha.water.*"
+    {
+        nAlphaCorr      2;
+        nAlphaSubCycles 1;
+        cAlpha          1;
+        MULESCorr       yes;
+        nLimiterIter    5;
+        solver          smoothSolver;
+        smoother        symGaussSeidel;
+        tolerance       1e-8;
+        relTol          0;
+    }
+    "pcorr.*" { solver PCG; preconditioner DIC; tolerance 1e-5; relTol 0; }
+    p_rgh { solver PCG; preconditioner DIC; tolerance 1e-07; relTol 0.05; }
+    p_rghFinal { $p_rgh; relTol 0; }
+    U { solver smoothSolver; smoother symGaussSeidel; tolerance 1e-06; relTol 0; }
+}
+PIMPLE
+{
+    momentumPredictor   no;
+    nOuterCorrectors    1;
+    nCorrectors         3;
+    nNonOrthogonalCorrectors 0;
+}
+relaxationFactors { equations { ".*" 1; } }
+"""
+
+
+def transport_properties(case: Case) -> str:
+    nu = case.physics.viscosity if case.has("viscosity") else WATER_NU
+    body = f"""
+phases (water air);
+water {{ transportModel Newtonian; nu {nu!r}; rho {case.physics.density!r}; }}
+air {{ transportModel Newtonian; nu {AIR_NU!r}; rho {AIR_RHO!r}; }}
+sigma {SIGMA!r};
+"""
+    return _dictionary("dictionary", "constant", "transportProperties", body)
+
+
+def gravity_field(case: Case) -> str:
+    gx, gy, gz = case.physics.gravity
+    return _dictionary("uniformDimensionedVectorField", "constant", "g",
+                       f"dimensions [0 1 -2 0 0 0 0];\nvalue ({gx!r} {gy!r} {gz!r});")
+
+
+def initial_fields(walls: str) -> dict[str, str]:
+    """0/U, 0/alpha.water, 0/p_rgh with the tutorial's boundary conditions (walls: noSlip|slip)."""
+    def field(cls: str, name: str, dims: str, internal: str, wall: str, top: str) -> str:
+        body = f"""
+dimensions      {dims};
+internalField   uniform {internal};
+boundaryField
+{{
+    walls {{ {wall} }}
+    atmosphere {{ {top} }}
+    frontAndBack {{ type empty; }}
+}}
+"""
+        return _dictionary(cls, "0", name, body)
+
+    return {
+        "U": field("volVectorField", "U", "[0 1 -1 0 0 0 0]", "(0 0 0)", f"type {walls};",
+                   "type pressureInletOutletVelocity; value uniform (0 0 0);"),
+        "alpha.water": field("volScalarField", "alpha.water", "[0 0 0 0 0 0 0]", "0",
+                             "type zeroGradient;", "type inletOutlet; inletValue uniform 0; value uniform 0;"),
+        "p_rgh": field("volScalarField", "p_rgh", "[1 -1 -2 0 0 0 0]", "0",
+                       "type fixedFluxPressure; value uniform 0;", "type totalPressure; p0 uniform 0;"),
+    }
+
+
+def write_foam_case(folder: Path, case: Case, grid: FoamGrid, walls: str = "noSlip") -> None:
+    """Every file interFoam needs, under `folder` (0/, constant/, system/)."""
+    if walls not in WALL_CONDITIONS:
+        raise OpenFoamFailed(f"walls must be one of {', '.join(WALL_CONDITIONS)}, not {walls!r}")
+    files = {
+        "system/blockMeshDict": block_mesh_dict(grid),
+        "system/setFieldsDict": set_fields_dict(case),
+        "system/controlDict": control_dict(case),
+        "system/fvSchemes": _dictionary("dictionary", "system", "fvSchemes", FV_SCHEMES),
+        "system/fvSolution": _dictionary("dictionary", "system", "fvSolution", FV_SOLUTION),
+        "constant/transportProperties": transport_properties(case),
+        "constant/turbulenceProperties": _dictionary("dictionary", "constant", "turbulenceProperties",
+                                                     "simulationType laminar;"),
+        "constant/g": gravity_field(case),
+        **{f"0/{name}": text for name, text in initial_fields(walls).items()},
+    }
+    for relative, text in files.items():
+        path = folder / relative
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, encoding="utf-8")
+
+
+# --------------------------------------------------------------------------- running
+
+#: The tools in order, each run serially in the case folder with its log kept there.
+COMMANDS = (["blockMesh"], ["setFields"], ["postProcess", "-func", "writeCellCentres", "-time", "0"],
+            ["interFoam"])
+
+
+def _run_tool(args: list[str], folder: Path) -> str:
+    env = {**os.environ, "WM_PROJECT_DIR": WM_PROJECT_DIR}
+    log = folder / f"log.{args[0]}"
+    with open(log, "w", encoding="utf-8") as out:
+        code = subprocess.run(args, cwd=folder, env=env, stdout=out, stderr=subprocess.STDOUT).returncode
+    text = log.read_text(encoding="utf-8", errors="replace")
+    if code != 0:
+        lines = [line.strip() for line in text.splitlines() if line.strip()]
+        hint = next((line for line in lines if "FOAM FATAL" in line or "Error" in line), lines[-1] if lines else "")
+        raise OpenFoamFailed(f"{args[0]} failed (exit {code}) in {folder}: {hint} (see {log})")
+    return text
+
+
+def foam_version(log_text: str) -> str:
+    """'v1912 (patch 200626)' from the banner line 'Build  : OPENFOAM=1912 patch=200626'."""
+    match = re.search(r"OPENFOAM=(\d+)(?:\s+patch=(\S+))?", log_text)
+    if not match:
+        return "unknown"
+    return f"v{match.group(1)}" + (f" (patch {match.group(2)})" if match.group(2) else "")
+
+
+_NUMBER = r"[-+0-9.eE]+"
+
+
+def read_internal_field(path: Path, cells: int) -> np.ndarray:
+    """internalField of an ASCII volScalarField/volVectorField: (cells,) or (cells, 3)."""
+    text = path.read_text(encoding="utf-8", errors="replace")
+    start = text.index("internalField")
+    head = text[start:start + 200]
+    uniform = re.match(r"internalField\s+uniform\s+(\(([^)]*)\)|" + _NUMBER + r")", head)
+    if uniform:
+        values = np.array(uniform.group(2).split() if uniform.group(2) else [uniform.group(1)], float)
+        return np.tile(values, (cells, 1)).squeeze()
+    count = re.match(r"internalField\s+nonuniform\s+List<(\w+)>\s+(\d+)\s*\(", head)
+    if not count:
+        raise OpenFoamFailed(f"cannot read internalField of {path}")
+    n = int(count.group(2))
+    body_start = start + count.end()
+    body = text[body_start:text.index("\n)", body_start)]
+    values = np.array(body.replace("(", " ").replace(")", " ").split(), float)
+    return values.reshape(n, -1).squeeze()
+
+
+def time_folders(folder: Path) -> list[tuple[float, Path]]:
+    found = []
+    for entry in folder.iterdir():
+        try:
+            found.append((float(entry.name), entry))
+        except ValueError:
+            continue
+    return sorted(f for f in found if (f[1] / "alpha.water").is_file())
+
+
+def grid_case(case: Case, grid: FoamGrid) -> Case:
+    """`case` on the OpenFOAM grid (one cell in z), so metrics.py measures it unchanged."""
+    lx, ly, _ = case.domain.size
+    domain = Domain(size=(lx, ly, grid.h), cells=(grid.nx, grid.ny, 1))
+    return case.model_copy(update={"domain": domain})
+
+
+def alpha_on_grid(alpha: np.ndarray, centres: np.ndarray, grid: FoamGrid) -> np.ndarray:
+    """(nx, ny, 1) alpha.water on the cell grid; cells cut out for obstacles hold 0."""
+    i = np.clip(np.floor(centres[:, 0] / grid.h), 0, grid.nx - 1).astype(int)
+    j = np.clip(np.floor(centres[:, 1] / grid.h), 0, grid.ny - 1).astype(int)
+    out = np.zeros((grid.nx, grid.ny, 1))
+    out[i, j, 0] = alpha
+    return out
+
+
+def measure_series(folder: Path, case: Case, grid: FoamGrid) -> pd.DataFrame:
+    """front_x, column_height (and gauge levels) at every written time, via metrics.py."""
+    centres = read_internal_field(folder / "0" / "C", grid.cells)
+    on_grid = grid_case(case, grid)
+    rows = []
+    for t, path in time_folders(folder):
+        alpha = alpha_on_grid(read_internal_field(path / "alpha.water", grid.cells), centres, grid)
+        rows.append({"time": t, **metrics.dam_metrics(alpha, on_grid)})
+    return pd.DataFrame(rows)
+
+
+def run_openfoam(case: Case, cells_x: int, folder: Path, walls: str = "noSlip") -> FoamResult:
+    """Write the interFoam case into `folder` (emptied first), run it serially, measure it."""
+    require_openfoam()
+    if case.measurements.dam is None:
+        raise OpenFoamFailed(f"case {case.name} has no measurements.dam: nothing to measure")
+    grid = foam_grid(case, cells_x)
+    if folder.exists():
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True)
+    write_foam_case(folder, case, grid, walls)
+    started = _time.perf_counter()
+    logs = [_run_tool(args, folder) for args in COMMANDS]
+    wall = _time.perf_counter() - started
+    return FoamResult(case, grid, walls, measure_series(folder, case, grid), foam_version(logs[-1]), wall, folder)
+
+
+# --------------------------------------------------------------------------- defaults and storage
+
+#: Default mesh size: about the 7,744 cells (88 x 88 on the damBreak tank) at which interFoam's
+#: front was measured 0.23 ahead of Martin & Moyce (DESIGN.md); ~10 s to t = 0.3 s here.
+DEFAULT_TARGET_CELLS = 7744
+
+
+def default_cells_x(case: Case, target: int = DEFAULT_TARGET_CELLS) -> int:
+    """The cells along x whose cube grid fits the domain and whose cell count is nearest `target`."""
+    lx, ly, _ = case.domain.size
+    best = None
+    for nx in range(4, 2049):
+        ny = ly * nx / lx
+        if abs(ny - round(ny)) > 1e-6 * ny:
+            continue
+        score = abs(nx * round(ny) - target)
+        if best is None or score < best[0]:
+            best = (score, nx)
+    if best is None:
+        raise OpenFoamFailed(f"no cube grid up to 2048 cells fits the domain {lx} x {ly} m")
+    return best[1]
+
+
+def reference_files(case_name: str, out_dir: Path | None = None) -> tuple[Path, Path]:
+    from .references.data import OPENFOAM_DIR, reference_path
+
+    folder = out_dir if out_dir is not None else reference_path(OPENFOAM_DIR)
+    return folder / f"{case_name}.csv", folder / f"{case_name}.json"
+
+
+def write_reference(result: FoamResult, command: str, errors: pd.DataFrame,
+                    out_dir: Path | None = None) -> tuple[Path, Path]:
+    """<case>.csv (the series) and <case>.json (version, mesh, command, errors), atomically."""
+    from . import output, provenance
+
+    csv_path, json_path = reference_files(result.case.name, out_dir)
+    output.write_csv(csv_path, result.series)
+    grid = result.grid
+    output.write_json(json_path, {
+        "case": result.case.name,
+        "solver": "interFoam",
+        "openfoam_version": result.version,
+        "mesh": {"cells_x": grid.nx, "cells_y": grid.ny, "cells": grid.cells, "cell_size_m": grid.h,
+                 "obstacle_cells_removed": int(grid.solid.sum()), "layers_z": 1},
+        "walls": result.walls,
+        "write_interval_s": WRITE_INTERVAL,
+        "numerics": "interFoam/laminar/damBreak fvSchemes, fvSolution, transportProperties (sigma 0.07)",
+        "liquid_definition": f"alpha.water >= {metrics.LIQUID_RATIO}",
+        "command": command,
+        "tools": [" ".join(c) for c in COMMANDS],
+        "wall_time_s": round(result.wall_time_s, 2),
+        "errors": errors.to_dict(orient="records"),
+        "git": provenance.git_info(),
+        "machine": provenance.machine_info(1),
+        "created": provenance.timestamp(),
+    })
+    return csv_path, json_path
+
+
+def stored_series(case_name: str) -> pd.DataFrame | None:
+    """The committed interFoam series of a case, or None if it was never generated."""
+    csv_path, _ = reference_files(case_name)
+    return pd.read_csv(csv_path) if csv_path.is_file() else None
