@@ -318,3 +318,53 @@ def test_reference_checks_use_the_registry_and_are_reported_when_unregistered(mo
     assert results["reference:ritter_front"].passed is False
     assert results["reference:martin_moyce_1952_front"].passed is None
     assert not checks.all_passed(list(results.values()))
+
+
+# --------------------------------------------------------------------------- output, provenance
+
+
+def test_a_failed_write_leaves_the_previous_file_intact(tmp_path):
+    from flipbench import output
+
+    target = tmp_path / "table.csv"
+    output.write_text(target, "old\n")
+    with pytest.raises(RuntimeError), output.atomic_path(target) as tmp:
+        tmp.write_text("half of the new")
+        raise RuntimeError("disk full")
+    assert target.read_text() == "old\n" and [p.name for p in tmp_path.iterdir()] == ["table.csv"]
+
+
+def test_vti_round_trip_keeps_axis_order_and_dtypes(tmp_path):
+    from flipbench import output
+
+    field = np.arange(24, dtype=np.float32).reshape(2, 3, 4)  # value = 12 i + 4 j + k
+    kinds = np.zeros((2, 3, 4), dtype=np.uint8)
+    kinds[1, 2, 3] = 2
+    vectors = np.stack([field, -field, 2 * field], axis=-1)
+    output.write_image_vti(tmp_path / "g.vti", {"f": field, "t": kinds, "v": vectors}, 0.5, (1.0, 0.0, 0.0))
+    back, spacing, origin = output.read_image_vti(tmp_path / "g.vti")
+    np.testing.assert_array_equal(back["f"], field)
+    np.testing.assert_array_equal(back["t"], kinds)
+    np.testing.assert_array_equal(back["v"], vectors)
+    assert back["t"].dtype == np.uint8 and spacing == 0.5 and origin == (1.0, 0.0, 0.0)
+
+
+def test_json_output_writes_nan_as_null(tmp_path):
+    from flipbench import output
+
+    output.write_json(tmp_path / "s.json", {"a": math.nan, "b": [np.float64(1.5), math.inf], "c": np.int64(3)})
+    assert json.loads((tmp_path / "s.json").read_text()) == {"a": None, "b": [1.5, None], "c": 3}
+
+
+def test_provenance_names_this_commit_and_machine():
+    import subprocess
+
+    from flipbench import provenance
+
+    record = provenance.collect(threads=2)
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
+                          text=True).stdout.strip()
+    assert record["git"]["commit"] == head and isinstance(record["git"]["dirty"], bool)
+    assert record["machine"]["threads"] == 2 and record["machine"]["cores"] >= 1
+    assert record["libraries"]["numpy"] == np.__version__
+    assert "available" in record["compiler"]  # build_info() or the reason it is missing
