@@ -19,6 +19,7 @@ from flipbench.solver_api import CELL_FLUID, STAGES, SolverProtocol
 from flipbench_numpy import NumpySolver, UnstableStepError
 from flipbench_numpy import density, pcg, poisson, transfer
 from flipbench_numpy.grid import Grid
+from flipbench_numpy.poisson import PoissonSolver
 from flipbench_numpy.pressure import divergence, project
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
@@ -80,7 +81,7 @@ def test_projection_of_a_random_field_is_divergence_free_and_matches_its_residua
     cell_type = np.where(rng.random(grid.cells) < 0.7, CELL_FLUID, 0).astype(np.uint8)
     faces = [rng.standard_normal(shape) for shape in grid.face_shapes]
     fluid_faces = grid.fluid_adjacent_faces(cell_type)
-    _, result = project(grid, faces, cell_type, fluid_faces, 0.01, 1000.0, Solve(tolerance=1e-12))
+    _, result = project(PoissonSolver(grid), faces, cell_type, fluid_faces, 0.01, 1000.0, Solve(tolerance=1e-12))
     assert result.residual <= 1e-12
     assert np.abs(divergence(grid, faces)[cell_type == CELL_FLUID]).max() < 1e-9
     assert all(np.all(face[solid] == 0) for face, solid in zip(faces, grid.solid_faces))
@@ -101,6 +102,40 @@ def test_pcg_meets_the_relative_residual_of_every_preconditioner(preconditioner)
     assert result.residual == pytest.approx(true_residual, rel=1e-6, abs=1e-15)
     assert true_residual <= 1e-9
     assert np.all(x[~fluid] == 0)
+
+
+def sequential_mic0(matrix, tau: float, sigma: float = 0.25) -> np.ndarray:
+    """Bridson's MIC(0) loop, cell by cell in lexicographic (x fastest) order."""
+    diag, (ax, ay, az) = matrix.diag, matrix.off
+    precon = np.zeros(matrix.shape)
+    nx, ny, nz = matrix.shape
+    at = lambda a, i, j, k: a[i, j, k] if min(i, j, k) >= 0 else 0.0  # noqa: E731
+    for k in range(nz):
+        for j in range(ny):
+            for i in range(nx):
+                if not matrix.unknown[i, j, k]:
+                    continue
+                e = diag[i, j, k]
+                pi, pj, pk = at(precon, i - 1, j, k), at(precon, i, j - 1, k), at(precon, i, j, k - 1)
+                xi, xj, xk = at(ax, i - 1, j, k), at(ay, i, j - 1, k), at(az, i, j, k - 1)
+                e -= (xi * pi) ** 2 + (xj * pj) ** 2 + (xk * pk) ** 2
+                e -= tau * (xi * (at(ay, i - 1, j, k) + at(az, i - 1, j, k)) * pi**2
+                            + xj * (at(ax, i, j - 1, k) + at(az, i, j - 1, k)) * pj**2
+                            + xk * (at(ax, i, j, k - 1) + at(ay, i, j, k - 1)) * pk**2)
+                if e < sigma * diag[i, j, k]:
+                    e = diag[i, j, k]
+                precon[i, j, k] = 1.0 / np.sqrt(e)
+    return precon
+
+
+@pytest.mark.parametrize("tau", [0.97, 0.0])
+def test_hyperplane_mic0_factor_equals_the_sequential_recurrence(tau):
+    case = load_case(CASES / "dense_blob", ["domain.cells=[6,6,6]"]).case
+    grid = Grid(case)
+    fluid = np.random.default_rng(9).random(grid.cells) < 0.75
+    matrix = poisson.poisson_matrix(grid, fluid)
+    fast = pcg.mic0_inverse_diagonal(matrix, tau).reshape(grid.cells, order="F")
+    np.testing.assert_allclose(fast, sequential_mic0(matrix, tau), rtol=1e-13, atol=0)
 
 
 def test_mic0_needs_fewer_iterations_than_plain_cg():

@@ -14,7 +14,7 @@ from scipy import ndimage
 
 from .advection import keep_inside
 from .grid import CELL_FLUID
-from .poisson import cell_gradient_on_faces, solve_poisson
+from .poisson import PoissonSolver, cell_gradient_on_faces
 from .transfer import Sampler
 
 
@@ -58,7 +58,7 @@ class CorrectionResult:
     residual: float
 
 
-def correct_density(grid, sampler, estimate, cell_type, triggered, settings) -> CorrectionResult:
+def correct_density(poisson: PoissonSolver, sampler, estimate, cell_type, triggered, settings) -> CorrectionResult:
     """Push particles out of over-dense cells (thesis eqs. 18-19; Kugelstadt et al. 2021).
 
     Solve sum_n (q_i - q_n)/h^2 = max(0, rho_i/rho0 - 1) on the solve cells
@@ -67,9 +67,10 @@ def correct_density(grid, sampler, estimate, cell_type, triggered, settings) -> 
     are not changed, so the projection does not zero them either. Moves
     `sampler.points` (3, N) in place; the sampler is stale afterwards.
     """
+    grid = poisson.grid
     cells = solve_cells(triggered, cell_type, settings)
     rhs = np.maximum(0.0, estimate.ratio - 1.0)
-    q, result = solve_poisson(grid, cells, rhs, settings)
+    q, result = poisson.solve(cells, rhs, settings)
     gradients = cell_gradient_on_faces(grid, q)
     points = sampler.points
     for axis, stencil in enumerate(sampler.faces()):

@@ -73,37 +73,56 @@ def _stride(shape, axis: int) -> int:
     return int(flat_index(shape, *unit))
 
 
+@dataclass(frozen=True)
+class Hyperplanes:
+    """Cells sorted by plane i+j+k = s, and each cell's -x, -y, -z neighbour.
+
+    `order[bounds[s]:bounds[s+1]]` are the cells of plane s; `below[a]` holds
+    the flat index of the -e_a neighbour of each cell in `order` (`size`, a
+    padding slot that reads 0, where there is none).
+    """
+
+    order: np.ndarray
+    bounds: np.ndarray
+    below: tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
 @lru_cache(maxsize=16)
-def _hyperplanes(shape) -> list[tuple[np.ndarray, list[np.ndarray]]]:
-    """Cells on each plane i+j+k = s and their -x, -y, -z neighbours (`size` = none)."""
+def _hyperplanes(shape) -> Hyperplanes:
     size = int(np.prod(shape))
     ijk = np.unravel_index(np.arange(size), shape, order="F")
     level = ijk[0] + ijk[1] + ijk[2]
     order = np.argsort(level, kind="stable")
     bounds = np.searchsorted(level[order], np.arange(sum(shape) - 1))
-    planes = []
-    for cells in np.split(order, bounds[1:]):
-        below = [np.where(ijk[a][cells] > 0, cells - _stride(shape, a), size) for a in range(3)]
-        planes.append((cells, below))
-    return planes
+    bounds = np.append(bounds, size)
+    below = tuple(np.where(ijk[a][order] > 0, order - _stride(shape, a), size) for a in range(3))
+    return Hyperplanes(order, bounds, below)
 
 
 def mic0_inverse_diagonal(matrix: StencilMatrix, tau: float) -> np.ndarray:
-    """Flat 1/E of the MIC(0) factor (Bridson's `precon`), 0 off the unknowns."""
+    """Flat 1/E of the MIC(0) factor (Bridson's `precon`), 0 off the unknowns.
+
+    E_i^2 = A_ii - sum_a (A_{n,i}^2 + tau A_{n,i} sum_{b!=a} A_{n,n+e_b}) precon_n^2
+    over the -e_a neighbours n (Bridson, Fig. 5.7); E_i^2 < sigma A_ii falls back to A_ii.
+    """
     size = int(np.prod(matrix.shape))
+    planes = _hyperplanes(matrix.shape)
     pad = lambda a: np.append(flatten(a), 0.0)  # noqa: E731 - index `size` reads 0
-    diag, off = pad(matrix.diag), [pad(o) for o in matrix.off]
+    off = [pad(o) for o in matrix.off]
+    weights = []  # per axis, in plane order: the coefficient of precon_n^2
+    for a in range(3):
+        coupling = off[a][planes.below[a]]
+        others = sum(off[b][planes.below[a]] for b in range(3) if b != a)
+        weights.append(coupling * coupling + tau * coupling * others)
+    diag = flatten(matrix.diag)[planes.order]
+    unknown = flatten(matrix.unknown)[planes.order]
     precon = np.zeros(size + 1)
-    unknown = np.append(flatten(matrix.unknown), False)
-    for cells, below in _hyperplanes(matrix.shape):
-        e = diag[cells].copy()
+    for lo, hi in zip(planes.bounds[:-1], planes.bounds[1:]):
+        e = diag[lo:hi].copy()
         for a in range(3):
-            n = below[a]
-            ap = off[a][n] * precon[n]
-            others = sum(off[b][n] for b in range(3) if b != a)
-            e -= ap * ap + tau * off[a][n] * others * precon[n] ** 2
-        e = np.where(e < MIC_SAFETY * diag[cells], diag[cells], e)
-        precon[cells] = np.where(unknown[cells], 1.0 / np.sqrt(np.where(e > 0, e, 1.0)), 0.0)
+            e -= weights[a][lo:hi] * precon[planes.below[a][lo:hi]] ** 2
+        e = np.where(e < MIC_SAFETY * diag[lo:hi], diag[lo:hi], e)
+        precon[planes.order[lo:hi]] = np.where(unknown[lo:hi], 1.0 / np.sqrt(np.where(e > 0, e, 1.0)), 0.0)
     return precon[:size]
 
 
@@ -138,7 +157,10 @@ def pcg(csr, b: np.ndarray, precondition, tolerance: float, max_iterations: int)
     while iterations < max_iterations:
         iterations += 1
         ap = csr @ p
-        alpha = rz / float(p @ ap)
+        curvature = float(p @ ap)
+        if curvature <= 0.0:  # exact convergence (p = 0) or a singular direction
+            break
+        alpha = rz / curvature
         x += alpha * p
         r -= alpha * ap
         if np.linalg.norm(r) <= tolerance * b_norm:
@@ -151,15 +173,27 @@ def pcg(csr, b: np.ndarray, precondition, tolerance: float, max_iterations: int)
     return SolveResult(x, iterations, residual)
 
 
-def solve(matrix: StencilMatrix, rhs: np.ndarray, settings) -> tuple[np.ndarray, SolveResult]:
-    """Solve A x = rhs on the unknowns; returns x as a 3D array (0 elsewhere).
+class LinearSystem:
+    """A matrix prepared for repeated PCG solves: its CSR form and preconditioner."""
 
-    `settings` is a schema `Solve` (tolerance, max_iterations, preconditioner).
-    """
-    cells = matrix.unknown_cells()
-    csr = matrix.to_csr(cells)
-    precondition = make_preconditioner(matrix, csr, cells, settings.preconditioner)
-    result = pcg(csr, flatten(rhs)[cells], precondition, settings.tolerance, settings.max_iterations)
-    full = np.zeros(rhs.size)
-    full[cells] = result.x
-    return full.reshape(rhs.shape, order="F"), result
+    def __init__(self, matrix: StencilMatrix, preconditioner: str):
+        self.matrix = matrix
+        self.cells = matrix.unknown_cells()
+        self.csr = matrix.to_csr(self.cells)
+        self.precondition = make_preconditioner(matrix, self.csr, self.cells, preconditioner)
+
+    def solve(self, rhs: np.ndarray, settings) -> tuple[np.ndarray, SolveResult]:
+        """x for A x = rhs on the unknowns, as a 3D array (0 elsewhere).
+
+        `settings` is a schema `Solve` (tolerance, max_iterations).
+        """
+        result = pcg(self.csr, flatten(rhs)[self.cells], self.precondition,
+                     settings.tolerance, settings.max_iterations)
+        full = np.zeros(rhs.size)
+        full[self.cells] = result.x
+        return full.reshape(rhs.shape, order="F"), result
+
+
+def solve(matrix: StencilMatrix, rhs: np.ndarray, settings) -> tuple[np.ndarray, SolveResult]:
+    """One-off solve with the preconditioner named in `settings`."""
+    return LinearSystem(matrix, settings.preconditioner).solve(rhs, settings)

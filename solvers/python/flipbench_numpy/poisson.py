@@ -68,10 +68,37 @@ def _couplings(grid, solve: np.ndarray):
     return tuple(off)
 
 
+class PoissonSolver:
+    """Solves on a grid's cell Poisson matrices, reusing the last few prepared systems.
+
+    The pressure and the global density solve of a step share their FLUID
+    set, and a still scene keeps it for many steps, so the prepared matrix
+    and MIC(0) factor are cached by (solve set, preconditioner).
+    """
+
+    CACHE_SIZE = 2
+
+    def __init__(self, grid):
+        self.grid = grid
+        self._systems: dict[tuple[bytes, str], pcg.LinearSystem] = {}
+
+    def system(self, solve: np.ndarray, preconditioner: str) -> pcg.LinearSystem:
+        key = (np.packbits(solve).tobytes(), preconditioner)
+        if key not in self._systems:
+            if len(self._systems) >= self.CACHE_SIZE:
+                self._systems.pop(next(iter(self._systems)))
+            self._systems[key] = pcg.LinearSystem(poisson_matrix(self.grid, solve), preconditioner)
+        return self._systems[key]
+
+    def solve(self, solve: np.ndarray, rhs: np.ndarray, settings):
+        """x on the solve cells (0 elsewhere) for the matrix above and h^2 * rhs."""
+        system = self.system(solve, settings.preconditioner)
+        return system.solve(self.grid.h**2 * np.where(system.matrix.unknown, rhs, 0.0), settings)
+
+
 def solve_poisson(grid, solve: np.ndarray, rhs: np.ndarray, settings):
-    """x on the solve cells (0 elsewhere) for the matrix above and h^2 * rhs."""
-    matrix = poisson_matrix(grid, solve)
-    return pcg.solve(matrix, grid.h**2 * np.where(matrix.unknown, rhs, 0.0), settings)
+    """One-off `PoissonSolver(grid).solve(...)`."""
+    return PoissonSolver(grid).solve(solve, rhs, settings)
 
 
 def cell_gradient_on_faces(grid, x: np.ndarray) -> list[np.ndarray]:

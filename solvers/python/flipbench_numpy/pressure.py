@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .grid import CELL_FLUID, axis_slice
-from .poisson import cell_gradient_on_faces, solve_poisson
+from .poisson import PoissonSolver, cell_gradient_on_faces
 
 
 def divergence(grid, faces) -> np.ndarray:
@@ -18,7 +18,7 @@ def divergence(grid, faces) -> np.ndarray:
     return total / grid.h
 
 
-def project(grid, faces, cell_type, fluid_faces, dt: float, rest_density: float, settings):
+def project(poisson: PoissonSolver, faces, cell_type, fluid_faces, dt: float, rest_density: float, settings):
     """Make the velocity divergence-free in FLUID cells (thesis eqs. 21-24).
 
     Zero solid faces; solve sum_n (p_i - p_n)/h^2 = -(rho0/dt) d_i on FLUID
@@ -26,10 +26,11 @@ def project(grid, faces, cell_type, fluid_faces, dt: float, rest_density: float,
     fluid-adjacent face gets u -= (dt/rho0) (p_b - p_a)/h. Updates `faces` in
     place; returns (pressure [Pa], SolveResult).
     """
+    grid = poisson.grid
     grid.zero_solid_faces(faces)
     fluid = cell_type == CELL_FLUID
     rhs = -(rest_density / dt) * divergence(grid, faces)
-    p, result = solve_poisson(grid, fluid, rhs, settings)
+    p, result = poisson.solve(fluid, rhs, settings)
     scale = dt / rest_density
     for axis, gradient in enumerate(cell_gradient_on_faces(grid, p)):
         faces[axis] -= np.where(fluid_faces[axis], scale * gradient, 0.0)

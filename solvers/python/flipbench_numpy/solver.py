@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import advection, density, extrapolation, pressure, transfer, viscosity
+from .poisson import PoissonSolver
 from .grid import Grid
 from .timestep import StepSize, choose_step
 
@@ -49,6 +50,7 @@ class NumpySolver:
     def __init__(self, case, particles, threads: int | None = None):
         self.case = case
         self.grid = Grid(case)
+        self._poisson = PoissonSolver(self.grid) if case.has("pressure") or case.has("density_correction") else None
         self.threads = threads  # NumPy runs single-threaded here; accepted for the interface
         self._x = np.array(particles.positions, dtype=np.float64).T.copy()
         self._v = np.array(particles.velocities, dtype=np.float64).T.copy()
@@ -95,7 +97,7 @@ class NumpySolver:
         runs = settings.mode == "always" or (settings.mode == "adaptive" and over > 0)
         ctx.stats.update(dc_cells_over=over, dc_triggered=runs)
         if runs:
-            result = density.correct_density(self.grid, ctx.sampler, self._estimate, self._cell_type,
+            result = density.correct_density(self._poisson, ctx.sampler, self._estimate, self._cell_type,
                                              triggered, settings)
             ctx.sampler = None  # the particles moved
             ctx.stats.update(dc_solve_cells=result.solve_cells, dc_iterations=result.iterations,
@@ -122,7 +124,7 @@ class NumpySolver:
     def _pressure_projection(self, ctx: StepContext) -> None:
         """Stage 5: MIC(0)-PCG pressure solve and gradient subtraction."""
         self._pressure, result = pressure.project(
-            self.grid, self._faces, self._cell_type, self._fluid_faces, ctx.dt,
+            self._poisson, self._faces, self._cell_type, self._fluid_faces, ctx.dt,
             self.case.physics.density, self.case.pressure)
         ctx.stats.update(pressure_iterations=result.iterations, pressure_residual=result.residual)
 
