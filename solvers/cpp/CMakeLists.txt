@@ -3,21 +3,66 @@ project(flipcore LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
-option(FLIPBENCH_PYTHON "Build the nanobind module" OFF)
-option(FLIPBENCH_TESTS "Build the GoogleTest tests" ON)
-option(FLIPBENCH_NATIVE "Compile with -march=native" OFF)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
 
-add_library(flipcore STATIC src/version.cpp)
+option(FLIPBENCH_PYTHON "Build the nanobind module flipbench._core" OFF)
+option(FLIPBENCH_TESTS "Build the GoogleTest tests" ON)
+option(FLIPBENCH_BENCH "Build the native benchmark executable" OFF)
+option(FLIPBENCH_NATIVE "Compile with -march=native (not portable)" OFF)
+option(FLIPBENCH_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+
+find_package(OpenMP COMPONENTS CXX)
+
+add_library(flipcore STATIC
+  src/advect.cpp
+  src/config.cpp
+  src/density.cpp
+  src/density_correction.cpp
+  src/extrapolate.cpp
+  src/poisson.cpp
+  src/pressure.cpp
+  src/solver.cpp
+  src/sort.cpp
+  src/state.cpp
+  src/transfer.cpp
+  src/version.cpp
+  src/viscosity.cpp)
 target_include_directories(flipcore PUBLIC include)
 target_compile_options(flipcore PRIVATE -Wall -Wextra)
 set_target_properties(flipcore PROPERTIES POSITION_INDEPENDENT_CODE ON)
+if(CMAKE_BUILD_TYPE STREQUAL "Release")
+  target_compile_options(flipcore PRIVATE -O3)
+endif()
+if(OpenMP_CXX_FOUND)
+  target_link_libraries(flipcore PUBLIC OpenMP::OpenMP_CXX)
+endif()
+if(FLIPBENCH_NATIVE)
+  target_compile_options(flipcore PRIVATE -march=native)
+endif()
+if(FLIPBENCH_SANITIZE)
+  set(FLIPBENCH_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  target_compile_options(flipcore PUBLIC ${FLIPBENCH_SANITIZE_FLAGS})
+  target_link_options(flipcore PUBLIC ${FLIPBENCH_SANITIZE_FLAGS})
+endif()
+
+if(FLIPBENCH_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+if(FLIPBENCH_BENCH)
+  add_subdirectory(bench)
+endif()
 
 if(FLIPBENCH_PYTHON)
   find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
   execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
                   OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
   find_package(nanobind CONFIG REQUIRED)
-  nanobind_add_module(_core python/module.cpp)
+  nanobind_add_module(_core NB_STATIC python/module.cpp)
   target_link_libraries(_core PRIVATE flipcore)
   install(TARGETS _core LIBRARY DESTINATION flipbench)
 endif()

@@ -1,0 +1,75 @@
+#pragma once
+// Plain, engine-independent description of one scene: what the harness's validated
+// case becomes on the C++ side. Every field mirrors a key of case schema v1.
+#include <array>
+#include <string>
+#include <vector>
+
+namespace flipcore {
+
+enum class Transfer { pic, flip, apic };
+enum class Advection { euler, rk2 };
+enum class Preconditioner { mic0, ic0, none };
+enum class DensityMode { off, always, adaptive };
+enum class DensityScope { global, local };
+enum class ViscosityMethod { explicit_, implicit };
+
+using Vec3d = std::array<double, 3>;
+
+struct SolidBox {
+  Vec3d min{};
+  Vec3d max{};
+};
+
+struct SolveSettings {
+  double tolerance = 1e-6;
+  int max_iterations = 1000;
+  Preconditioner preconditioner = Preconditioner::mic0;
+};
+
+struct DensityCorrectionSettings {
+  DensityMode mode = DensityMode::off;
+  double alpha = 1.05;
+  double beta = 0.0;
+  DensityScope scope = DensityScope::global;
+  int margin = 2;
+  SolveSettings solve{};
+};
+
+struct Config {
+  std::array<int, 3> cells{1, 1, 1};
+  double h = 1.0;  // cubic cell size [m]
+  std::vector<SolidBox> obstacles;
+  int particles_per_cell = 8;
+  Vec3d gravity{0.0, -9.81, 0.0};
+  double density = 1000.0;   // rest density rho0 [kg/m^3]
+  double viscosity = 0.0;    // kinematic [m^2/s]
+  bool gravity_on = true;
+  bool pressure_on = true;
+  bool density_correction_on = false;
+  bool viscosity_on = false;
+  Transfer transfer = Transfer::flip;
+  double flip_ratio = 0.95;
+  Advection advection = Advection::rk2;
+  DensityCorrectionSettings density_correction{};
+  SolveSettings pressure{};
+  SolveSettings viscosity_solve{};
+  ViscosityMethod viscosity_method = ViscosityMethod::implicit;
+  double time_end = 1.0;
+  double cfl = 1.0;
+  double dt_max = 0.002;
+  double dt_min = 1e-6;
+  double output_every = 0.01;
+};
+
+// Throws std::invalid_argument with one sentence naming the first bad field.
+void validate(const Config& config);
+
+Transfer parse_transfer(const std::string& name);
+Advection parse_advection(const std::string& name);
+Preconditioner parse_preconditioner(const std::string& name);
+DensityMode parse_density_mode(const std::string& name);
+DensityScope parse_density_scope(const std::string& name);
+ViscosityMethod parse_viscosity_method(const std::string& name);
+
+}  // namespace flipcore

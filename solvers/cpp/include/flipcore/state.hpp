@@ -1,0 +1,91 @@
+#pragma once
+// Everything one simulation holds between stages. Stage functions (stages.hpp)
+// read and write it; Solver (solver.hpp) owns it and runs the stages in order.
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "flipcore/config.hpp"
+#include "flipcore/grid.hpp"
+#include "flipcore/particles.hpp"
+#include "flipcore/stats.hpp"
+
+namespace flipcore {
+
+// Face flags (per face array): a solid face carries velocity 0; a fluid-adjacent
+// face is non-solid with a FLUID cell on at least one side (docs/method.md).
+enum FaceFlag : std::uint8_t { kFaceSolid = 1, kFaceFluidAdjacent = 2 };
+
+// P2G accumulators, float64 as the method asks for weight sums.
+struct FaceAccumulator {
+  double weight;
+  double weighted_velocity;
+};
+
+// Particles ordered by cell so that P2G and the density splat can scatter in
+// parallel without atomics: the grid is cut into slabs of `slab_thickness` cells
+// along `slab_axis`; slabs of one parity never touch the same node.
+struct CellSort {
+  int slab_axis = 2;
+  std::array<int, 3> key_axes{0, 1, 2};  // fastest .. slowest (the slab axis)
+  int slab_thickness = 2;
+  int slab_count = 1;
+  bool valid = false;  // particles still sit in the slabs they were sorted into
+  std::vector<std::uint32_t> key;
+  std::vector<std::uint32_t> destination;
+  std::vector<std::uint32_t> bucket_start;  // per key, plus one end entry
+  std::vector<std::uint32_t> histogram;     // threads x keys
+  std::vector<float> scratch;               // 3N floats for permuting blocks
+};
+
+struct PoissonWorkspace;  // poisson.hpp
+
+// Buffers of the density-correction stage, allocated only when the case lists it.
+struct DensityCorrectionBuffers {
+  Field<std::uint8_t> solve_cell;
+  Field<std::uint8_t> triggered;
+  FaceFields displacement;  // face gradient of q [m]
+};
+
+struct State {
+  Config config;
+  Dims cells;
+  double h = 1.0;
+  float inv_h = 1.0f;
+  std::array<double, 3> extent{};  // domain size [m]
+  int threads = 1;
+
+  Particles particles;
+  CellSort sort;
+
+  Field<std::uint8_t> obstacle_cell;  // centre inside an obstacle box (static)
+  Field<std::uint8_t> cell_type;
+  Field<std::int32_t> particle_count;  // N_i
+  Field<double> weight_sum;            // density splat accumulator
+  Field<float> density;                // rho_i / rho0
+  bool classified = false;             // cell types/density exist for the current particles
+
+  FaceFields velocity;
+  FaceFields velocity_old;  // FLIP only
+  std::array<std::vector<FaceAccumulator>, 3> accumulator;
+  std::array<Field<std::uint8_t>, 3> face_flags;
+  Field<float> pressure;
+
+  std::unique_ptr<DensityCorrectionBuffers> dc;
+  std::shared_ptr<PoissonWorkspace> poisson;  // pressure, density correction, viscosity
+  FaceFields extrapolation_scratch;
+  std::array<Field<std::uint8_t>, 3> face_valid;
+
+  double time = 0.0;
+  long step = 0;
+  double dt = 0.0;  // of the current (or last) step
+  StepStats stats;
+};
+
+// Builds the state: grid, static solid flags, particles (positions/velocities
+// given as N rows of x, y, z). Throws std::invalid_argument on bad input.
+void initialize_state(State& state, const Config& config, const float* positions,
+                      const float* velocities, std::size_t count, int threads);
+
+}  // namespace flipcore

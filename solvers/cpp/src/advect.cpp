@@ -1,0 +1,93 @@
+// Stage 8: move particles (euler with the particle velocity, or rk2 midpoint
+// through the grid), then keep them inside the domain and out of obstacles.
+#include <cmath>
+
+#include "flipcore/stages.hpp"
+#include "interpolation.hpp"
+#include "parallel.hpp"
+
+namespace flipcore {
+namespace {
+
+constexpr int kObstaclePasses = 3;  // enough for touching boxes (docs/method.md)
+
+void sample_grid_velocity(const State& s, const float x[3], float out[3]) {
+  const Stencil st = make_stencil(x, s.inv_h, s.cells);
+  for (int a = 0; a < 3; ++a) {
+    const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
+    out[a] = gather(s.velocity[a].data.data(), c);
+  }
+}
+
+bool inside_box(const SolidBox& box, const float x[3]) {
+  for (int a = 0; a < 3; ++a)
+    if (!(box.min[a] <= x[a] && x[a] < box.max[a])) return false;
+  return true;
+}
+
+// Pushes x out of `box` through its nearest face whose far side is inside the
+// domain (a face lying on a wall would push the particle out of the domain:
+// docs/method.md does not say; we skip such faces). Returns the axis or -1.
+int push_out_of_box(const SolidBox& box, float x[3], double eps, const std::array<double, 3>& extent) {
+  double best = INFINITY;
+  int axis = -1;
+  float target = 0.0f;
+  for (int a = 0; a < 3; ++a) {
+    const double below = box.min[a] - eps, above = box.max[a] + eps;
+    if (below >= eps && x[a] - below < best) { best = x[a] - below; axis = a; target = float(below); }
+    if (above <= extent[a] - eps && above - x[a] < best) { best = above - x[a]; axis = a; target = float(above); }
+  }
+  if (axis >= 0) x[axis] = target;
+  return axis;
+}
+
+}  // namespace
+
+void keep_particle_inside(const State& s, float x[3], float v[3]) {
+  const double eps = 1e-3 * s.h;
+  for (int a = 0; a < 3; ++a) {
+    const float lo = float(eps), hi = float(s.extent[a] - eps);
+    const bool low = !(x[a] >= lo), high = x[a] > hi;  // NaN counts as low: never left outside
+    if (!low && !high) continue;
+    x[a] = low ? lo : hi;
+    if (v) v[a] = 0.0f;
+  }
+  for (int pass = 0; pass < kObstaclePasses; ++pass) {
+    bool moved = false;
+    for (const SolidBox& box : s.config.obstacles) {
+      if (!inside_box(box, x)) continue;
+      const int axis = push_out_of_box(box, x, eps, s.extent);
+      if (axis < 0) continue;
+      if (v) v[axis] = 0.0f;
+      moved = true;
+    }
+    if (!moved) break;
+  }
+}
+
+void advect_particles(State& s) {
+  Particles& p = s.particles;
+  const float dt = float(s.dt);
+  const bool rk2 = s.config.advection == Advection::rk2;
+  parallel_for(p.count, s.threads, [&](std::size_t q) {
+    float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
+    float v[3] = {p.vel(0)[q], p.vel(1)[q], p.vel(2)[q]};
+    if (rk2) {
+      float v1[3], mid[3], v2[3];
+      sample_grid_velocity(s, x, v1);
+      for (int a = 0; a < 3; ++a) mid[a] = x[a] + 0.5f * dt * v1[a];
+      sample_grid_velocity(s, mid, v2);
+      for (int a = 0; a < 3; ++a) x[a] += dt * v2[a];
+    } else {
+      for (int a = 0; a < 3; ++a) x[a] += dt * v[a];
+    }
+    keep_particle_inside(s, x, v);
+    for (int a = 0; a < 3; ++a) {
+      p.pos(a)[q] = x[a];
+      p.vel(a)[q] = v[a];
+    }
+  });
+  s.sort.valid = false;
+}
+
+}  // namespace flipcore

@@ -1,0 +1,98 @@
+// Stage 2: Implicit Density Projection (thesis eqs. 17-19, Kugelstadt et al. 2021)
+// with the adaptive threshold. Solves for q = (dt^2/rho0) p2 and moves particles
+// by -grad q; velocities are left alone.
+#include <algorithm>
+
+#include "flipcore/stages.hpp"
+#include "internal.hpp"
+#include "interpolation.hpp"
+#include "parallel.hpp"
+
+namespace flipcore {
+namespace {
+
+// Chebyshev dilation by `radius` cells: three separable 1D max filters.
+void dilate(const Dims& d, std::vector<std::uint8_t>& mask, int radius, int threads) {
+  std::vector<std::uint8_t> next(mask.size());
+  for (int a = 0; a < 3; ++a) {
+    const int n = d.extent(a);
+    const std::ptrdiff_t st = d.stride(a);
+    parallel_for(mask.size(), threads, [&](std::size_t c) {
+      const int coord[3] = {int(c % d.nx), int((c / d.nx) % d.ny), int(c / (std::size_t(d.nx) * d.ny))};
+      const int lo = std::max(0, coord[a] - radius), hi = std::min(n - 1, coord[a] + radius);
+      std::uint8_t hit = 0;
+      for (int m = lo; m <= hi && !hit; ++m) hit = mask[c + (m - coord[a]) * st];
+      next[c] = hit;
+    });
+    mask.swap(next);
+  }
+}
+
+void select_solve_cells(State& s) {
+  std::vector<std::uint8_t>& solve = s.dc->solve_cell.data;
+  const DensityCorrectionSettings& dc = s.config.density_correction;
+  if (dc.scope == DensityScope::local) {
+    solve = s.dc->triggered.data;
+    dilate(s.cells, solve, dc.margin, s.threads);
+  } else {
+    std::fill(solve.begin(), solve.end(), 1);
+  }
+  for (std::size_t c = 0; c < solve.size(); ++c) solve[c] = solve[c] && s.cell_type[c] == kFluid;
+}
+
+// sum over non-solid neighbours of (q_i - q_n) = h^2 max(0, rho_i/rho0 - 1).
+void assemble_density_system(State& s, PoissonWorkspace& ws) {
+  ws.reset(s.cells, 0.0);
+  const Dims d = s.cells;
+  const double h2 = s.h * s.h;
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const std::size_t c = d.index(i, j, k);
+        if (!s.dc->solve_cell[c]) continue;
+        ws.unknown[c] = 1;
+        ws.open[c] = open_neighbours(s, i, j, k);
+        ws.b[c] = h2 * std::max(0.0, double(s.density[c]) - 1.0);
+      }
+  ws.finalize(s.threads);
+}
+
+void displace_particles(State& s) {
+  Particles& p = s.particles;
+  const FaceFields& g = s.dc->displacement;
+  parallel_for(p.count, s.threads, [&](std::size_t q) {
+    float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
+    const Stencil st = make_stencil(x, s.inv_h, s.cells);
+    float moved[3];
+    for (int a = 0; a < 3; ++a) {
+      const Corners c = corners(g[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
+      moved[a] = x[a] - gather(g[a].data.data(), c);
+    }
+    keep_particle_inside(s, moved, nullptr);
+    for (int a = 0; a < 3; ++a) p.pos(a)[q] = moved[a];
+  });
+}
+
+}  // namespace
+
+void correct_density(State& s) {
+  StepStats& st = s.stats;
+  const DensityCorrectionSettings& dc = s.config.density_correction;
+  st.dc_cells_over = mark_cells_over_threshold(s, s.dc->triggered);
+  st.dc_triggered = dc.mode == DensityMode::always || (dc.mode == DensityMode::adaptive && st.dc_cells_over > 0);
+  if (!st.dc_triggered) return;
+  select_solve_cells(s);
+  PoissonWorkspace& ws = poisson_workspace(s);
+  assemble_density_system(s, ws);
+  const SolveResult result = solve_pcg(ws, dc.solve, s.threads);
+  st.dc_solve_cells = long(ws.cells.size());
+  st.dc_iterations = result.iterations;
+  st.dc_residual = result.residual;
+  if (result.iterations == 0) return;  // q = 0: nothing moves
+  for (Field<float>& f : s.dc->displacement) f.fill(0.0f);
+  subtract_cell_gradient(s, ws.x, -1.0, s.dc->displacement);
+  displace_particles(s);
+  s.sort.valid = false;
+}
+
+}  // namespace flipcore

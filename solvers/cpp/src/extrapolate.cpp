@@ -1,0 +1,64 @@
+// Stage 6: extend the face velocities two layers into air, so that particles
+// near the surface read defined values (docs/method.md, "extrapolate").
+#include "flipcore/stages.hpp"
+#include "parallel.hpp"
+
+namespace flipcore {
+namespace {
+
+constexpr int kLayers = 2;
+
+void extrapolate_component(State& s, int a) {
+  Field<float>& u = s.velocity[a];
+  const Dims d = u.dims;
+  Field<std::uint8_t>& valid = s.face_valid[a];
+  Field<float>& next = s.extrapolation_scratch[a];
+  if (valid.size() != d.size()) valid = Field<std::uint8_t>(d, 0);
+  const std::uint8_t* flags = s.face_flags[a].data.data();
+  parallel_for(d.size(), s.threads, [&](std::size_t f) { valid[f] = (flags[f] & kFaceFluidAdjacent) ? 1 : 0; });
+  std::vector<std::uint8_t> next_valid;
+  for (int layer = 0; layer < kLayers; ++layer) {
+    next.data = u.data;
+    next.dims = d;
+    next_valid = valid.data;
+    parallel_for(std::size_t(d.nz), s.threads, [&](std::size_t kk) {
+      const int k = int(kk);
+      for (int j = 0; j < d.ny; ++j)
+        for (int i = 0; i < d.nx; ++i) {
+          const std::size_t f = d.index(i, j, k);
+          if (valid[f] || (flags[f] & kFaceSolid)) continue;
+          const int at[3] = {i, j, k};
+          double sum = 0.0;
+          int count = 0;
+          for (int b = 0; b < 3; ++b) {
+            const std::ptrdiff_t st = d.stride(b);
+            if (at[b] > 0 && valid[f - st]) { sum += u[f - st]; ++count; }
+            if (at[b] + 1 < d.extent(b) && valid[f + st]) { sum += u[f + st]; ++count; }
+          }
+          if (count == 0) continue;
+          next[f] = float(sum / count);
+          next_valid[f] = 1;
+        }
+    });
+    u.data = next.data;  // copy, not swap: the NumPy view keeps pointing at u
+    valid.data.swap(next_valid);
+  }
+}
+
+}  // namespace
+
+void extrapolate_velocity(State& s) {
+  for (int a = 0; a < 3; ++a) {
+    extrapolate_component(s, a);
+    if (s.config.transfer != Transfer::flip) continue;
+    // Unsampled faces get a FLIP increment of zero.
+    const FaceAccumulator* acc = s.accumulator[a].data();
+    float* old = s.velocity_old[a].data.data();
+    const float* u = s.velocity[a].data.data();
+    parallel_for(s.velocity[a].size(), s.threads, [&](std::size_t f) {
+      if (!(acc[f].weight > 0.0)) old[f] = u[f];
+    });
+  }
+}
+
+}  // namespace flipcore

@@ -1,0 +1,71 @@
+#pragma once
+// OpenMP helpers whose results do not depend on the thread count: reductions
+// sum fixed-size blocks and combine the block results in order.
+#include <algorithm>
+#include <cstddef>
+#include <vector>
+
+namespace flipcore {
+
+constexpr std::size_t kReductionBlock = 4096;
+
+template <typename Body>
+void parallel_for(std::size_t n, int threads, Body body) {
+  const long count = static_cast<long>(n);
+#pragma omp parallel for num_threads(threads) schedule(static) if (count > 2048 && threads > 1)
+  for (long i = 0; i < count; ++i) body(static_cast<std::size_t>(i));
+}
+
+// Calls body(begin, end) on contiguous chunks, one per thread.
+template <typename Body>
+void parallel_chunks(std::size_t n, int threads, Body body) {
+  const int chunks = std::max(1, threads);
+#pragma omp parallel for num_threads(threads) schedule(static, 1) if (threads > 1)
+  for (int c = 0; c < chunks; ++c) {
+    const std::size_t begin = n * c / chunks, end = n * (c + 1) / chunks;
+    body(begin, end);
+  }
+}
+
+// Sum of term(i) over [0, n), bit-identical for any thread count.
+template <typename Term>
+double deterministic_sum(std::size_t n, int threads, Term term) {
+  const std::size_t blocks = (n + kReductionBlock - 1) / kReductionBlock;
+  std::vector<double> partial(blocks, 0.0);
+  const long block_count = static_cast<long>(blocks);
+#pragma omp parallel for num_threads(threads) schedule(static) if (block_count > 1 && threads > 1)
+  for (long b = 0; b < block_count; ++b) {
+    const std::size_t begin = std::size_t(b) * kReductionBlock;
+    const std::size_t end = std::min(n, begin + kReductionBlock);
+    double s = 0.0;
+    for (std::size_t i = begin; i < end; ++i) s += term(i);
+    partial[std::size_t(b)] = s;
+  }
+  double total = 0.0;
+  for (double p : partial) total += p;
+  return total;
+}
+
+template <typename Term>
+double parallel_max(std::size_t n, int threads, Term term) {
+  const std::size_t blocks = (n + kReductionBlock - 1) / kReductionBlock;
+  std::vector<double> partial(blocks, 0.0);
+  const long block_count = static_cast<long>(blocks);
+#pragma omp parallel for num_threads(threads) schedule(static) if (block_count > 1 && threads > 1)
+  for (long b = 0; b < block_count; ++b) {
+    const std::size_t begin = std::size_t(b) * kReductionBlock;
+    const std::size_t end = std::min(n, begin + kReductionBlock);
+    double m = 0.0;
+    for (std::size_t i = begin; i < end; ++i) {
+      const double t = term(i);
+      if (!(t <= m)) m = t;  // keeps NaN, so a broken state is noticed
+    }
+    partial[std::size_t(b)] = m;
+  }
+  double result = 0.0;
+  for (double p : partial)
+    if (!(p <= result)) result = p;
+  return result;
+}
+
+}  // namespace flipcore

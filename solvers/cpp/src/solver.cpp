@@ -1,0 +1,150 @@
+#include "flipcore/solver.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <string>
+
+#include "flipcore/stages.hpp"
+#include "parallel.hpp"
+
+namespace flipcore {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::int64_t elapsed_ns(Clock::time_point since) {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - since).count();
+}
+
+double max_particle_speed(const State& s) {
+  const Particles& p = s.particles;
+  return parallel_max(p.count, s.threads, [&](std::size_t q) {
+    const double x = p.vel(0)[q], y = p.vel(1)[q], z = p.vel(2)[q];
+    return std::sqrt(x * x + y * y + z * z);
+  });
+}
+
+// The first multiple of output_every after t (never past time_end while t is before it).
+double next_output_time(const Config& c, double t) {
+  const double k = std::floor(t / c.output_every + 1e-9) + 1.0;
+  double next = k * c.output_every;
+  if (t < c.time_end * (1.0 - 1e-12) && next > c.time_end) next = c.time_end;
+  return next;
+}
+
+std::string seconds(double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3g", value);
+  return text;
+}
+
+}  // namespace
+
+StepSize choose_time_step(const State& s, double target_time) {
+  const Config& c = s.config;
+  StepSize out;
+  out.max_speed = max_particle_speed(s);
+  if (!std::isfinite(out.max_speed))
+    throw UnstableStep("a particle velocity is not finite at t = " + seconds(s.time) +
+                       " s: the simulation is unstable");
+  out.cfl_dt = out.max_speed > 0.0 ? c.cfl * s.h / out.max_speed : std::numeric_limits<double>::infinity();
+  const double limit = std::min(out.cfl_dt, c.dt_max);
+  if (limit < c.dt_min)
+    throw UnstableStep("the CFL step " + seconds(limit) + " s is below dt_min " + seconds(c.dt_min) +
+                       " s: the simulation is unstable");
+  double land_on = next_output_time(c, s.time);
+  if (target_time > s.time && target_time < land_on) land_on = target_time;
+  out.dt = limit;
+  if (land_on - s.time <= limit) {
+    out.dt = land_on - s.time;
+    out.capped = true;
+    out.land_on = land_on;
+  }
+  return out;
+}
+
+Solver::Solver(const Config& config, const float* positions, const float* velocities, std::size_t count,
+               int threads) {
+  initialize_state(state_, config, positions, velocities, count, threads);
+}
+
+bool Solver::stage_enabled(Stage stage) const {
+  const Config& c = state_.config;
+  switch (stage) {
+    case Stage::density_correction:
+      return c.density_correction_on && c.density_correction.mode != DensityMode::off;
+    case Stage::forces: return c.gravity_on;
+    case Stage::viscosity: return c.viscosity_on;
+    case Stage::pressure: return c.pressure_on;
+    default: return stage != Stage::count;
+  }
+}
+
+void Solver::run(Stage stage) {
+  State& s = state_;
+  switch (stage) {
+    case Stage::density_estimate: density_estimate_stage(s); break;
+    case Stage::density_correction: correct_density(s); break;
+    case Stage::p2g: particles_to_grid(s); break;
+    case Stage::forces: apply_gravity(s); break;
+    case Stage::viscosity: apply_viscosity(s); break;
+    case Stage::pressure: project_pressure(s); break;
+    case Stage::extrapolate: extrapolate_velocity(s); break;
+    case Stage::g2p: grid_to_particles(s); break;
+    case Stage::advect: advect_particles(s); break;
+    case Stage::count: break;
+  }
+}
+
+void Solver::run_timed(Stage stage) {
+  const auto start = Clock::now();
+  run(stage);
+  const int n = static_cast<int>(stage);
+  state_.stats.stage_ns[n] = elapsed_ns(start);
+  state_.stats.stage_ran[n] = true;
+}
+
+const StepStats& Solver::step_towards(double target_time) {
+  State& s = state_;
+  const StepSize size = choose_time_step(s, target_time);
+  const auto start = Clock::now();
+  s.stats = StepStats{};
+  s.stats.step = s.step + 1;
+  s.stats.dt = size.dt;
+  s.stats.cfl_dt = size.cfl_dt;
+  s.stats.max_speed = size.max_speed;
+  s.dt = size.dt;
+  for (int n = 0; n < kStageCount; ++n) {
+    const Stage stage = static_cast<Stage>(n);
+    if (stage_enabled(stage)) run_timed(stage);
+  }
+  s.time = size.capped ? size.land_on : s.time + size.dt;
+  s.step += 1;
+  s.stats.time = s.time;
+  s.stats.total_ns = elapsed_ns(start);
+  return s.stats;
+}
+
+const StepStats& Solver::step() { return step_towards(-1.0); }
+
+std::vector<StepStats> Solver::advance_to(double t) {
+  std::vector<StepStats> taken;
+  while (state_.time < t) taken.push_back(step_towards(t));
+  return taken;
+}
+
+std::int64_t Solver::run_stage(Stage stage) {
+  if (!stage_enabled(stage))
+    throw std::invalid_argument(std::string("stage '") + stage_name(stage) + "' is not enabled by this case");
+  State& s = state_;
+  if (!s.classified) density_estimate_stage(s);
+  if (s.dt <= 0.0) s.dt = choose_time_step(s, -1.0).dt;
+  if (stage == Stage::p2g && !s.sort.valid) sort_particles_by_cell(s);
+  const auto start = Clock::now();
+  run(stage);
+  return elapsed_ns(start);
+}
+
+}  // namespace flipcore

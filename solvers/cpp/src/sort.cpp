@@ -1,0 +1,96 @@
+// Counting sort of the particles by cell (stable, so the order does not depend
+// on the thread count); it also yields N_i for the cell classification.
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "flipcore/stages.hpp"
+#include "parallel.hpp"
+
+namespace flipcore {
+namespace {
+
+int cell_coordinate(float x, float inv_h, int n) {
+  const int c = static_cast<int>(std::floor(x * inv_h));
+  return c < 0 ? 0 : (c >= n ? n - 1 : c);
+}
+
+void compute_keys(State& s) {
+  const Particles& p = s.particles;
+  const std::array<int, 3>& ax = s.sort.key_axes;
+  const int n0 = s.cells.extent(ax[0]), n1 = s.cells.extent(ax[1]), n2 = s.cells.extent(ax[2]);
+  const float* x0 = p.pos(ax[0]);
+  const float* x1 = p.pos(ax[1]);
+  const float* x2 = p.pos(ax[2]);
+  std::uint32_t* key = s.sort.key.data();
+  const float inv_h = s.inv_h;
+  parallel_for(p.count, s.threads, [&](std::size_t q) {
+    const int c0 = cell_coordinate(x0[q], inv_h, n0), c1 = cell_coordinate(x1[q], inv_h, n1),
+              c2 = cell_coordinate(x2[q], inv_h, n2);
+    key[q] = std::uint32_t(c0 + n0 * (c1 + n1 * c2));
+  });
+}
+
+// Per-chunk histograms turned in place into per-chunk write offsets.
+void compute_destinations(State& s) {
+  CellSort& sort = s.sort;
+  const std::size_t keys = s.cells.size(), n = s.particles.count;
+  const int chunks = std::max(1, s.threads);
+  sort.histogram.assign(keys * chunks, 0);
+  // Chunk c covers [n*c/chunks, n*(c+1)/chunks), the same split as parallel_chunks.
+#pragma omp parallel for num_threads(chunks) schedule(static, 1) if (chunks > 1)
+  for (int c = 0; c < chunks; ++c) {
+    std::uint32_t* hist = sort.histogram.data() + std::size_t(c) * keys;
+    for (std::size_t q = n * c / chunks; q < n * (c + 1) / chunks; ++q) ++hist[sort.key[q]];
+  }
+  std::uint32_t running = 0;
+  for (std::size_t k = 0; k < keys; ++k) {
+    sort.bucket_start[k] = running;
+    for (int c = 0; c < chunks; ++c) {
+      std::uint32_t& slot = sort.histogram[std::size_t(c) * keys + k];
+      const std::uint32_t size = slot;
+      slot = running;
+      running += size;
+    }
+  }
+  sort.bucket_start[keys] = running;
+#pragma omp parallel for num_threads(chunks) schedule(static, 1) if (chunks > 1)
+  for (int c = 0; c < chunks; ++c) {
+    std::uint32_t* offset = sort.histogram.data() + std::size_t(c) * keys;
+    for (std::size_t q = n * c / chunks; q < n * (c + 1) / chunks; ++q)
+      sort.destination[q] = offset[sort.key[q]]++;
+  }
+}
+
+// Moves `blocks` consecutive blocks of N floats (or ids) to their sorted rows.
+template <typename T>
+void permute_blocks(T* data, std::size_t blocks, std::size_t n, const std::uint32_t* dest, T* scratch,
+                    int threads) {
+  for (std::size_t b = 0; b < blocks; ++b) {
+    T* block = data + b * n;
+    parallel_for(n, threads, [&](std::size_t q) { scratch[dest[q]] = block[q]; });
+    std::memcpy(block, scratch, n * sizeof(T));
+  }
+}
+
+}  // namespace
+
+void sort_particles_by_cell(State& s) {
+  CellSort& sort = s.sort;
+  Particles& p = s.particles;
+  const std::size_t n = p.count;
+  sort.key.resize(n);
+  sort.destination.resize(n);
+  sort.scratch.resize(n);
+  compute_keys(s);
+  compute_destinations(s);
+  const std::uint32_t* dest = sort.destination.data();
+  float* scratch = sort.scratch.data();
+  permute_blocks(p.position.data(), 3, n, dest, scratch, s.threads);
+  permute_blocks(p.velocity.data(), 3, n, dest, scratch, s.threads);
+  if (!p.affine.empty()) permute_blocks(p.affine.data(), 9, n, dest, scratch, s.threads);
+  permute_blocks(p.id.data(), 1, n, dest, sort.key.data(), s.threads);
+  sort.valid = true;
+}
+
+}  // namespace flipcore

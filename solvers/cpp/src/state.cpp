@@ -1,0 +1,138 @@
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "flipcore/state.hpp"
+#include "flipcore/stats.hpp"
+
+namespace flipcore {
+namespace {
+
+bool centre_inside(const SolidBox& box, const double centre[3]) {
+  for (int a = 0; a < 3; ++a)
+    if (!(box.min[a] <= centre[a] && centre[a] < box.max[a])) return false;
+  return true;
+}
+
+void mark_obstacle_cells(State& s) {
+  s.obstacle_cell = Field<std::uint8_t>(s.cells, 0);
+  for (int k = 0; k < s.cells.nz; ++k)
+    for (int j = 0; j < s.cells.ny; ++j)
+      for (int i = 0; i < s.cells.nx; ++i) {
+        const double c[3] = {(i + 0.5) * s.h, (j + 0.5) * s.h, (k + 0.5) * s.h};
+        for (const SolidBox& box : s.config.obstacles)
+          if (centre_inside(box, c)) s.obstacle_cell.at(i, j, k) = 1;
+      }
+}
+
+// Solid faces: on the domain boundary, or next to an obstacle cell. Static.
+void mark_solid_faces(State& s) {
+  for (int a = 0; a < 3; ++a) {
+    const Dims d = face_dims(s.cells, a);
+    s.face_flags[a] = Field<std::uint8_t>(d, 0);
+    for (int k = 0; k < d.nz; ++k)
+      for (int j = 0; j < d.ny; ++j)
+        for (int i = 0; i < d.nx; ++i) {
+          const int n[3] = {i, j, k};
+          const int along = n[a];
+          bool solid = along == 0 || along == s.cells.extent(a);
+          if (!solid) {
+            int lo[3] = {i, j, k};
+            lo[a] -= 1;
+            solid = s.obstacle_cell.at(lo[0], lo[1], lo[2]) || s.obstacle_cell.at(i, j, k);
+          }
+          s.face_flags[a].at(i, j, k) = solid ? kFaceSolid : 0;
+        }
+  }
+}
+
+void load_particles(State& s, const float* positions, const float* velocities, std::size_t n) {
+  Particles& p = s.particles;
+  p.count = n;
+  p.position.assign(3 * n, 0.0f);
+  p.velocity.assign(3 * n, 0.0f);
+  p.id.resize(n);
+  for (std::size_t q = 0; q < n; ++q) {
+    p.id[q] = static_cast<std::uint32_t>(q);
+    for (int a = 0; a < 3; ++a) {
+      const float x = positions[3 * q + a], v = velocities[3 * q + a];
+      if (!std::isfinite(x) || !std::isfinite(v))
+        throw std::invalid_argument("particle " + std::to_string(q) + " has a non-finite position or velocity");
+      if (x < 0.0f || double(x) > s.extent[a])
+        throw std::invalid_argument("particle " + std::to_string(q) + " lies outside the domain along axis " +
+                                    std::to_string(a));
+      p.pos(a)[q] = x;
+      p.vel(a)[q] = v;
+    }
+  }
+  if (s.config.transfer == Transfer::apic) p.affine.assign(9 * n, 0.0f);
+}
+
+void configure_sort(State& s) {
+  CellSort& sort = s.sort;
+  int axis = 2;
+  for (int a : {1, 0})
+    if (s.cells.extent(a) > s.cells.extent(axis)) axis = a;
+  sort.slab_axis = axis;
+  int slot = 0;
+  for (int a = 0; a < 3; ++a)
+    if (a != axis) sort.key_axes[slot++] = a;
+  sort.key_axes[2] = axis;
+  // A particle in cell c scatters to nodes c-1 .. c+1 along the slab axis, so
+  // slabs of 2 cells keep same-parity slabs apart.
+  sort.slab_thickness = 2;
+  sort.slab_count = (s.cells.extent(axis) + sort.slab_thickness - 1) / sort.slab_thickness;
+  sort.bucket_start.assign(s.cells.size() + 1, 0);
+  sort.valid = false;
+}
+
+}  // namespace
+
+void initialize_state(State& s, const Config& config, const float* positions, const float* velocities,
+                      std::size_t count, int threads) {
+  validate(config);
+  if (count >= (std::size_t(1) << 31)) throw std::invalid_argument("too many particles (at most 2^31 - 1)");
+  s.config = config;
+  s.cells = Dims{config.cells[0], config.cells[1], config.cells[2]};
+  s.h = config.h;
+  s.inv_h = static_cast<float>(1.0 / config.h);
+  for (int a = 0; a < 3; ++a) s.extent[a] = config.cells[a] * config.h;
+  s.threads = threads < 1 ? 1 : threads;
+  load_particles(s, positions, velocities, count);
+  mark_obstacle_cells(s);
+  mark_solid_faces(s);
+  s.cell_type = Field<std::uint8_t>(s.cells, kAir);
+  s.particle_count = Field<std::int32_t>(s.cells, 0);
+  s.weight_sum = Field<double>(s.cells, 0.0);
+  s.density = Field<float>(s.cells, 0.0f);
+  s.pressure = Field<float>(s.cells, 0.0f);
+  for (int a = 0; a < 3; ++a) {
+    const Dims d = face_dims(s.cells, a);
+    s.velocity[a] = Field<float>(d, 0.0f);
+    s.accumulator[a].assign(d.size(), FaceAccumulator{0.0, 0.0});
+    if (config.transfer == Transfer::flip) s.velocity_old[a] = Field<float>(d, 0.0f);
+  }
+  if (config.density_correction_on && config.density_correction.mode != DensityMode::off) {
+    s.dc = std::make_unique<DensityCorrectionBuffers>();
+    s.dc->solve_cell = Field<std::uint8_t>(s.cells, 0);
+    s.dc->triggered = Field<std::uint8_t>(s.cells, 0);
+    for (int a = 0; a < 3; ++a) s.dc->displacement[a] = Field<float>(face_dims(s.cells, a), 0.0f);
+  }
+  configure_sort(s);
+}
+
+const char* stage_name(Stage stage) {
+  static const char* names[] = {"density_estimate", "density_correction", "p2g",
+                                "forces",           "viscosity",          "pressure",
+                                "extrapolate",      "g2p",                "advect"};
+  const int n = static_cast<int>(stage);
+  return (n >= 0 && n < kStageCount) ? names[n] : "unknown";
+}
+
+Stage stage_from_name(const char* name) {
+  for (int n = 0; n < kStageCount; ++n)
+    if (std::string(name) == stage_name(static_cast<Stage>(n))) return static_cast<Stage>(n);
+  return Stage::count;
+}
+
+}  // namespace flipcore

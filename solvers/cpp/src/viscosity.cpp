@@ -1,0 +1,87 @@
+// Optional effect `viscosity`: grid diffusion of each face component over its
+// fluid-adjacent faces, zero gradient towards every other face (docs/method.md).
+#include <cmath>
+
+#include "flipcore/stages.hpp"
+#include "internal.hpp"
+#include "parallel.hpp"
+
+namespace flipcore {
+namespace {
+
+// Unknown faces and, for each, which neighbours (+-1 along x, y, z) are unknowns.
+void mark_unknown_faces(const State& s, int a, PoissonWorkspace& ws) {
+  const Dims d = face_dims(s.cells, a);
+  const std::uint8_t* flags = s.face_flags[a].data.data();
+  for (std::size_t f = 0; f < d.size(); ++f) ws.unknown[f] = (flags[f] & kFaceFluidAdjacent) ? 1 : 0;
+  parallel_for(std::size_t(d.nz), s.threads, [&](std::size_t kk) {
+    const int k = int(kk);
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const std::size_t f = d.index(i, j, k);
+        if (!ws.unknown[f]) continue;
+        const int at[3] = {i, j, k};
+        std::uint8_t open = 0;
+        for (int b = 0; b < 3; ++b) {
+          if (at[b] > 0 && ws.unknown[f - d.stride(b)]) open |= neighbour_bit(b, 0);
+          if (at[b] + 1 < d.extent(b) && ws.unknown[f + d.stride(b)]) open |= neighbour_bit(b, 1);
+        }
+        ws.open[f] = open;
+      }
+  });
+}
+
+int diffuse_implicit(State& s, int a, double nu_dt_over_h2) {
+  PoissonWorkspace& ws = poisson_workspace(s);
+  const double shift = 1.0 / nu_dt_over_h2;  // (h^2 / (nu dt)) u* + L u* = (h^2 / (nu dt)) u
+  ws.reset(face_dims(s.cells, a), shift);
+  mark_unknown_faces(s, a, ws);
+  float* u = s.velocity[a].data.data();
+  for (std::size_t f = 0; f < ws.unknown.size(); ++f)
+    if (ws.unknown[f]) ws.b[f] = shift * u[f];
+  ws.finalize(s.threads);
+  const SolveResult result = solve_pcg(ws, s.config.viscosity_solve, s.threads);
+  if (result.iterations > 0)
+    for (std::uint32_t f : ws.cells) u[f] = float(ws.x[f]);
+  return result.iterations;
+}
+
+void diffuse_explicit(State& s, int a, double nu_dt_over_h2) {
+  PoissonWorkspace& ws = poisson_workspace(s);
+  ws.reset(face_dims(s.cells, a), 0.0);
+  mark_unknown_faces(s, a, ws);
+  ws.finalize(s.threads);
+  const int substeps = std::max(1, int(std::ceil(6.0 * nu_dt_over_h2)));
+  const double rate = nu_dt_over_h2 / substeps;
+  const Dims d = ws.dims;
+  float* u = s.velocity[a].data.data();
+  std::vector<float> next(u, u + d.size());
+  for (int n = 0; n < substeps; ++n) {
+    parallel_for(ws.cells.size(), s.threads, [&](std::size_t m) {
+      const std::size_t f = ws.cells[m];
+      double lap = 0.0;
+      for (int b = 0; b < 3; ++b) {
+        if (ws.coupled[f] & neighbour_bit(b, 0)) lap += double(u[f - d.stride(b)]) - u[f];
+        if (ws.coupled[f] & neighbour_bit(b, 1)) lap += double(u[f + d.stride(b)]) - u[f];
+      }
+      next[f] = float(u[f] + rate * lap);
+    });
+    for (std::uint32_t f : ws.cells) u[f] = next[f];
+  }
+}
+
+}  // namespace
+
+void apply_viscosity(State& s) {
+  const double nu_dt_over_h2 = s.config.viscosity * s.dt / (s.h * s.h);
+  s.stats.viscosity_iterations = 0;
+  if (!(nu_dt_over_h2 > 0.0)) return;
+  for (int a = 0; a < 3; ++a) {
+    if (s.config.viscosity_method == ViscosityMethod::implicit)
+      s.stats.viscosity_iterations += diffuse_implicit(s, a, nu_dt_over_h2);
+    else
+      diffuse_explicit(s, a, nu_dt_over_h2);
+  }
+}
+
+}  // namespace flipcore

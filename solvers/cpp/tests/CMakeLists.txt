@@ -1,0 +1,16 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_executable(flipcore_tests
+  apic_test.cpp
+  density_correction_test.cpp
+  determinism_test.cpp
+  pressure_test.cpp
+  still_tank_test.cpp
+  stress_test.cpp
+  threshold_test.cpp
+  transfer_test.cpp)
+target_link_libraries(flipcore_tests PRIVATE flipcore GTest::gtest_main)
+target_include_directories(flipcore_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../src)
+target_compile_options(flipcore_tests PRIVATE -Wall -Wextra)
+gtest_discover_tests(flipcore_tests DISCOVERY_TIMEOUT 60)

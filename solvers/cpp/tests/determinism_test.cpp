@@ -1,0 +1,40 @@
+#include <gtest/gtest.h>
+
+#include "scene.hpp"
+
+namespace flipcore {
+namespace {
+
+testing::Scene busy_scene() {
+  testing::Scene s = testing::make_scene(20, 12, 10, 0.05);
+  s.config.density_correction_on = true;
+  s.config.density_correction.mode = DensityMode::adaptive;
+  s.config.obstacles.push_back({{0.6, 0.0, 0.0}, {0.7, 0.15, 0.5}});
+  testing::add_box(s, {0.0, 0.0, 0.0}, {0.3, 0.45, 0.5}, 2.0);
+  return s;
+}
+
+std::vector<float> run(const testing::Scene& s, int threads, int steps) {
+  Solver solver = s.solver(threads);
+  for (int n = 0; n < steps; ++n) solver.step();
+  const Particles& p = solver.state().particles;
+  std::vector<float> out(p.position);
+  out.insert(out.end(), p.velocity.begin(), p.velocity.end());
+  for (const Field<float>& f : solver.state().velocity) out.insert(out.end(), f.data.begin(), f.data.end());
+  out.insert(out.end(), solver.state().pressure.data.begin(), solver.state().pressure.data.end());
+  return out;
+}
+
+TEST(Determinism, FixedThreadCountGivesBitIdenticalResults) {
+  const testing::Scene s = busy_scene();
+  EXPECT_EQ(run(s, 2, 12), run(s, 2, 12));
+}
+
+// Slab-coloured scatter and block-ordered reductions make the thread count irrelevant.
+TEST(Determinism, OneAndTwoThreadsGiveBitIdenticalResults) {
+  const testing::Scene s = busy_scene();
+  EXPECT_EQ(run(s, 1, 12), run(s, 2, 12));
+}
+
+}  // namespace
+}  // namespace flipcore

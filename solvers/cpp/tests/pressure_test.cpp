@@ -1,0 +1,85 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "flipcore/stages.hpp"
+#include "scene.hpp"
+
+namespace flipcore {
+namespace {
+
+double rms_fluid_divergence(const State& s) {
+  double sum = 0.0;
+  long n = 0;
+  const Dims d = s.cells;
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        if (s.cell_type[d.index(i, j, k)] != kFluid) continue;
+        double out = 0.0;
+        for (int a = 0; a < 3; ++a) {
+          int up[3] = {i, j, k};
+          up[a] += 1;
+          out += double(s.velocity[a].at(up[0], up[1], up[2])) - s.velocity[a].at(i, j, k);
+        }
+        sum += (out / s.h) * (out / s.h);
+        ++n;
+      }
+  return std::sqrt(sum / std::max(1L, n));
+}
+
+void expect_divergence_free(Preconditioner preconditioner) {
+  testing::Scene s = testing::make_scene(16, 16, 8, 0.05);
+  s.config.pressure.tolerance = 1e-6;
+  s.config.pressure.preconditioner = preconditioner;
+  s.config.obstacles.push_back({{0.4, 0.0, 0.0}, {0.5, 0.2, 0.4}});
+  testing::add_box(s, {0.0, 0.0, 0.0}, {0.35, 0.6, 0.4}, 1.0, {1.0, -0.5, 0.25});
+  testing::add_box(s, {0.55, 0.05, 0.05}, {0.75, 0.3, 0.3}, 1.0, {-2.0, 0.0, 0.5}, 7);
+  Solver solver = s.solver();
+  solver.run_stage(Stage::density_estimate);
+  solver.run_stage(Stage::p2g);
+  solver.run_stage(Stage::forces);
+  const double before = rms_fluid_divergence(solver.state());
+  solver.run_stage(Stage::pressure);
+  const State& st = solver.state();
+  ASSERT_GT(before, 1.0);
+  EXPECT_LE(st.stats.pressure_residual, s.config.pressure.tolerance);
+  EXPECT_GT(st.stats.pressure_iterations, 0);
+  // ||div after|| / ||div before|| is the relative CG residual, plus float32
+  // rounding of the face velocities (~1e-7 relative per face).
+  EXPECT_LE(rms_fluid_divergence(st), s.config.pressure.tolerance * before + 1e-6 * 2.0 / s.config.h);
+}
+
+TEST(Pressure, ProjectionLeavesFluidCellsDivergenceFreeMic0) { expect_divergence_free(Preconditioner::mic0); }
+TEST(Pressure, ProjectionLeavesFluidCellsDivergenceFreeIc0) { expect_divergence_free(Preconditioner::ic0); }
+TEST(Pressure, ProjectionLeavesFluidCellsDivergenceFreeUnpreconditioned) {
+  expect_divergence_free(Preconditioner::none);
+}
+
+TEST(Pressure, ZeroRightHandSideGivesZeroPressureInZeroIterations) {
+  testing::Scene s = testing::make_scene(6, 6, 6, 0.1);
+  s.config.gravity_on = false;
+  testing::add_box(s, {0.1, 0.1, 0.1}, {0.5, 0.3, 0.5});
+  Solver solver = s.solver();
+  solver.step();
+  EXPECT_EQ(solver.last_stats().pressure_iterations, 0);
+  for (float p : solver.state().pressure.data) EXPECT_EQ(p, 0.0f);
+}
+
+TEST(Pressure, SolidFacesCarryZeroVelocityAfterTheStep) {
+  testing::Scene s = testing::make_scene(8, 8, 4, 0.1);
+  s.config.obstacles.push_back({{0.3, 0.0, 0.0}, {0.5, 0.3, 0.4}});
+  testing::add_box(s, {0.0, 0.0, 0.0}, {0.3, 0.6, 0.4}, 1.0, {3.0, 0.0, 1.0});
+  Solver solver = s.solver();
+  for (int n = 0; n < 5; ++n) solver.step();
+  const State& st = solver.state();
+  for (int a = 0; a < 3; ++a)
+    for (std::size_t f = 0; f < st.velocity[a].size(); ++f) {
+      if (st.face_flags[a][f] & kFaceSolid) {
+        ASSERT_EQ(st.velocity[a][f], 0.0f);
+      }
+    }
+}
+
+}  // namespace
+}  // namespace flipcore

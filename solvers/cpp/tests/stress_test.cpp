@@ -1,0 +1,162 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "scene.hpp"
+
+namespace flipcore {
+namespace {
+
+struct StressCase {
+  std::string name;
+  std::function<testing::Scene()> build;
+  int steps = 30;
+};
+
+testing::Scene packed_blob(double ratio, Transfer transfer, DensityScope scope) {
+  testing::Scene s = testing::make_scene(12, 12, 12, 0.1);
+  s.config.transfer = transfer;
+  s.config.density_correction_on = true;
+  s.config.density_correction.mode = DensityMode::adaptive;
+  s.config.density_correction.scope = scope;
+  testing::add_box(s, {0.0, 0.0, 0.0}, {0.3, 0.3, 0.3}, ratio);
+  return s;
+}
+
+std::vector<StressCase> stress_cases() {
+  std::vector<StressCase> cases;
+  cases.push_back({"blob_packed_8x", [] { return packed_blob(8.0, Transfer::flip, DensityScope::global); }});
+  cases.push_back({"blob_packed_8x_apic_local", [] { return packed_blob(8.0, Transfer::apic, DensityScope::local); }});
+  cases.push_back({"fast_jet_into_wall", [] {
+    testing::Scene s = testing::make_scene(16, 8, 8, 0.05);
+    testing::add_box(s, {0.5, 0.15, 0.15}, {0.75, 0.25, 0.25}, 1.0, {40.0, 0.0, 0.0});
+    return s;
+  }});
+  cases.push_back({"dt_far_above_cfl", [] {
+    testing::Scene s = testing::make_scene(10, 10, 4, 0.1);
+    s.config.dt_max = 10.0;
+    s.config.cfl = 2.0;
+    s.config.output_every = 50.0;
+    testing::add_box(s, {0.0, 0.0, 0.0}, {0.5, 0.8, 0.4}, 1.0, {5.0, -3.0, 0.0});
+    return s;
+  }});
+  cases.push_back({"all_particles_in_one_cell", [] {
+    testing::Scene s = testing::make_scene(8, 8, 8, 0.1);
+    s.config.density_correction_on = true;
+    s.config.density_correction.mode = DensityMode::always;
+    testing::add_box(s, {0.3, 0.3, 0.3}, {0.4, 0.4, 0.4}, 8.0);
+    return s;
+  }});
+  cases.push_back({"one_particle", [] {
+    testing::Scene s = testing::make_scene(6, 6, 6, 0.1);
+    s.positions = {0.31f, 0.52f, 0.13f};
+    s.velocities = {1.0f, 0.0f, -0.5f};
+    return s;
+  }});
+  cases.push_back({"empty_domain", [] { return testing::make_scene(5, 4, 3, 0.1); }});
+  cases.push_back({"fluid_touching_every_wall", [] {
+    testing::Scene s = testing::make_scene(6, 6, 6, 0.1);
+    s.config.advection = Advection::euler;
+    testing::add_box(s, {0.0, 0.0, 0.0}, {0.6, 0.6, 0.6}, 1.0, {0.5, 0.0, -0.5});
+    return s;
+  }});
+  cases.push_back({"tiny_grid_one_cell", [] {
+    testing::Scene s = testing::make_scene(1, 1, 1, 0.1);
+    testing::add_box(s, {0.0, 0.0, 0.0}, {0.1, 0.05, 0.1}, 2.0);
+    return s;
+  }});
+  cases.push_back({"anisotropic_grid_long_x", [] {
+    testing::Scene s = testing::make_scene(48, 3, 1, 0.02);
+    testing::add_box(s, {0.0, 0.0, 0.0}, {0.3, 0.06, 0.02}, 1.0, {2.0, 0.0, 0.0});
+    return s;
+  }});
+  cases.push_back({"anisotropic_grid_tall_y", [] {
+    testing::Scene s = testing::make_scene(1, 40, 2, 0.02);
+    s.config.viscosity_on = true;
+    s.config.viscosity = 1e-3;
+    testing::add_box(s, {0.0, 0.4, 0.0}, {0.02, 0.8, 0.04});
+    return s;
+  }});
+  cases.push_back({"obstacle_in_the_flow", [] {
+    testing::Scene s = testing::make_scene(16, 8, 4, 0.05);
+    s.config.obstacles.push_back({{0.4, 0.0, 0.0}, {0.5, 0.15, 0.2}});
+    s.config.obstacles.push_back({{0.5, 0.0, 0.0}, {0.55, 0.1, 0.2}});
+    s.config.viscosity_on = true;
+    s.config.viscosity = 1e-2;
+    s.config.viscosity_method = ViscosityMethod::explicit_;
+    testing::add_box(s, {0.0, 0.0, 0.0}, {0.3, 0.3, 0.2}, 1.0, {3.0, 0.0, 0.0});
+    return s;
+  }});
+  return cases;
+}
+
+bool inside_any_obstacle(const Config& c, const float x[3]) {
+  for (const SolidBox& box : c.obstacles) {
+    bool in = true;
+    for (int a = 0; a < 3; ++a) in = in && box.min[a] <= x[a] && x[a] < box.max[a];
+    if (in) return true;
+  }
+  return false;
+}
+
+void PrintTo(const StressCase& c, std::ostream* os) { *os << c.name; }
+
+class Stress : public ::testing::TestWithParam<StressCase> {};
+
+TEST_P(Stress, ConservesParticleCountAndKeepsEveryParticleInside) {
+  const testing::Scene scene = GetParam().build();
+  Solver solver = scene.solver(2);
+  const std::size_t n = scene.count();
+  for (int step = 0; step < GetParam().steps; ++step) {
+    const StepStats& st = solver.step();
+    ASSERT_TRUE(std::isfinite(st.dt) && st.dt > 0.0);
+    ASSERT_LE(st.dt, scene.config.cfl * scene.config.h / std::max(st.max_speed, 1e-30) * (1 + 1e-12));
+  }
+  const State& s = solver.state();
+  ASSERT_EQ(s.particles.count, n);
+  std::vector<int> seen(n, 0);
+  for (std::size_t q = 0; q < n; ++q) {
+    ASSERT_LT(s.particles.id[q], n);
+    ++seen[s.particles.id[q]];
+    float x[3];
+    for (int a = 0; a < 3; ++a) {
+      x[a] = s.particles.pos(a)[q];
+      ASSERT_TRUE(std::isfinite(s.particles.vel(a)[q]));
+      ASSERT_GT(x[a], 0.0f) << "particle " << q << " axis " << a;
+      ASSERT_LT(double(x[a]), s.extent[a]) << "particle " << q << " axis " << a;
+    }
+    ASSERT_FALSE(inside_any_obstacle(scene.config, x)) << "particle " << q;
+  }
+  for (std::size_t q = 0; q < n; ++q) ASSERT_EQ(seen[q], 1) << "id " << q;
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, Stress, ::testing::ValuesIn(stress_cases()),
+                         [](const ::testing::TestParamInfo<StressCase>& info) { return info.param.name; });
+
+TEST(Stability, StepBelowDtMinRaisesInsteadOfBlowingUp) {
+  testing::Scene s = testing::make_scene(8, 8, 8, 0.1);
+  s.config.dt_min = 1e-3;
+  testing::add_box(s, {0.0, 0.0, 0.0}, {0.4, 0.4, 0.4}, 1.0, {500.0, 0.0, 0.0});
+  Solver solver = s.solver();
+  EXPECT_THROW(solver.step(), UnstableStep);
+  EXPECT_EQ(solver.steps(), 0);
+}
+
+TEST(Stability, BadInputIsRefusedWithAClearError) {
+  testing::Scene s = testing::make_scene(4, 4, 4, 0.1);
+  s.positions = {0.1f, 0.5f, 0.1f};  // y = 0.5 lies outside the 0.4 m domain
+  s.velocities = {0.0f, 0.0f, 0.0f};
+  EXPECT_THROW(s.solver(), std::invalid_argument);
+  s.positions = {0.1f, 0.1f, 0.1f};
+  s.velocities = {0.0f, NAN, 0.0f};
+  EXPECT_THROW(s.solver(), std::invalid_argument);
+  s.velocities = {0.0f, 0.0f, 0.0f};
+  s.config.dt_min = 1.0;
+  EXPECT_THROW(s.solver(), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace flipcore
