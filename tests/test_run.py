@@ -368,3 +368,26 @@ def test_provenance_names_this_commit_and_machine():
     assert record["machine"]["threads"] == 2 and record["machine"]["cores"] >= 1
     assert record["libraries"]["numpy"] == np.__version__
     assert "available" in record["compiler"]  # build_info() or the reason it is missing
+
+
+class SpyingSolver(FakeSolver):
+    """Records what summary.json says at its 8th step, in the middle of the run."""
+
+    seen: dict = {}
+
+    def step(self):
+        if self._steps == 7:
+            folder = Path(self.case_folder)
+            SpyingSolver.seen = json.loads((folder / "summary.json").read_text())
+        return super().step()
+
+
+def test_summary_reads_running_during_the_run_and_completed_after(tmp_path, small_dam):
+    def factory(name, case, particles, threads=None):
+        solver = SpyingSolver(case, particles, threads)
+        solver.case_folder = runner.run_folder(tmp_path, case, name)
+        return solver
+
+    result = runner.run_case(small_dam, "fake", tmp_path, solver_factory=factory)
+    assert SpyingSolver.seen["status"] == "running" and SpyingSolver.seen["final_metrics"]["step"] == 5
+    assert result.summary["status"] == "completed"

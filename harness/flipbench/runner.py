@@ -142,6 +142,7 @@ class RunRecorder:
             self.histogram_rows.append({"time": time, "step": step, "bin_lo": lo, "bin_hi": hi, "count": int(count)})
         self._write_vtk(len(self.metrics_rows) - 1, time, views, measured.ratio, step > 0)
         self.write_tables()
+        self.write_summary("running", [], None)  # a killed run still leaves a readable summary
 
     def _write_vtk(self, index: int, time: float, views: metrics.Views, ratio: np.ndarray,
                    after_step: bool) -> None:
