@@ -420,10 +420,11 @@ def read_internal_field(path: Path, cells: int) -> np.ndarray:
     count = re.match(r"internalField\s+nonuniform\s+List<(\w+)>\s+(\d+)\s*\(", head)
     if not count:
         raise OpenFoamFailed(f"cannot read internalField of {path}")
-    n = int(count.group(2))
-    body_start = start + count.end()
-    body = text[body_start:text.index("\n)", body_start)]
-    values = np.array(body.replace("(", " ").replace(")", " ").split(), float)
+    n, width = int(count.group(2)), {"scalar": 1, "vector": 3}.get(count.group(1))
+    if width is None:
+        raise OpenFoamFailed(f"cannot read List<{count.group(1)}> in {path}")
+    tokens = text[start + count.end():].replace("(", " ").replace(")", " ").split(maxsplit=n * width)
+    values = np.array(tokens[:n * width], float)
     return values.reshape(n, -1).squeeze()
 
 
