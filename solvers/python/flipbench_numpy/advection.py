@@ -31,12 +31,13 @@ def _exits(grid, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def push_out_of_obstacles(grid, points: np.ndarray, velocities: np.ndarray | None) -> None:
-    """Move particles inside an obstacle to eps beyond its nearest face; zero that component."""
+    """Move particles inside an obstacle (min <= x < max, as the cells) to eps beyond
+    its nearest exit face; zero that velocity component."""
     eps = 1e-3 * grid.h
     for _ in range(OBSTACLE_PASSES):
         moved = False
         for lo, hi in grid.obstacles:
-            inside = np.flatnonzero(np.all((points > lo[:, None]) & (points < hi[:, None]), axis=0))
+            inside = np.flatnonzero(np.all((points >= lo[:, None]) & (points < hi[:, None]), axis=0))
             if len(inside) == 0:
                 continue
             moved = True

@@ -73,7 +73,7 @@ class Stencil:
 
     def gather(self, field: np.ndarray) -> np.ndarray:
         """Interpolate a 3D array of this stencil's shape to the points."""
-        return (flatten(field)[self.index] * self.weight).sum(axis=0)
+        return np.einsum("np,np->p", np.take(flatten(field), self.index), self.weight)
 
     def gradient(self, field: np.ndarray) -> np.ndarray:
         """(3, N) exact gradient of the trilinear interpolant of `field` at the points."""
@@ -167,12 +167,12 @@ def grid_to_particles(stencils, faces, old_faces, velocities, scheme, flip_ratio
     """
     result = np.empty_like(velocities)
     for axis, stencil in enumerate(stencils):
-        pic = stencil.gather(faces[axis])
         if scheme == "flip":
+            pic = stencil.gather(faces[axis])
             delta = stencil.gather(faces[axis] - old_faces[axis])
             result[axis] = flip_ratio * (velocities[axis] + delta) + (1.0 - flip_ratio) * pic
         else:
-            result[axis] = pic
+            result[axis] = stencil.gather(faces[axis])
     return result
 
 

@@ -1,0 +1,79 @@
+"""Speed ratio NumPy / C++ on one case, measured interleaved in one run (issue 4, item 5).
+
+    python -m flipbench_numpy.bench_ratio [CASE] [--set key=value ...] [--steps N]
+
+Both solvers start from the same particles; each round steps both (the
+order alternates, so neither always runs on a warmer cache), timing each
+`step()` call from outside. Prints the median step time of each, their ratio
+and the per-stage medians. A benchmark, not a test: timings on a shared
+machine are noisy, so read the ratio, not the absolute numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import time
+
+import numpy as np
+
+from flipbench.cases import CaseError, load_case
+from flipbench.seeding import seed_particles
+from flipbench.solver_api import make_solver
+
+DEFAULT_CASE = "cases/dense_blob"
+DEFAULT_SET = ["domain.cells=[12,12,12]"]  # ~14k particles in 12^3 cells
+
+
+def timed_step(solver) -> tuple[int, dict]:
+    begin = time.perf_counter_ns()
+    stats = solver.step()
+    return time.perf_counter_ns() - begin, stats
+
+
+def interleaved(solvers: dict, steps: int, warmup: int) -> dict[str, list[tuple[int, dict]]]:
+    """Step every solver `warmup + steps` times in alternating order; keep the timed rounds."""
+    records = {name: [] for name in solvers}
+    for round_ in range(warmup + steps):
+        order = list(solvers) if round_ % 2 == 0 else list(solvers)[::-1]
+        for name in order:
+            sample = timed_step(solvers[name])
+            if round_ >= warmup:
+                records[name].append(sample)
+    return records
+
+
+def stage_medians(samples) -> dict[str, float]:
+    stages = {name for _, stats in samples for name in stats["stage_ns"]}
+    return {name: float(np.median([s["stage_ns"].get(name, 0) for _, s in samples])) / 1e6 for name in sorted(stages)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("case", nargs="?", default=DEFAULT_CASE)
+    parser.add_argument("--set", dest="overrides", action="append", default=None)
+    parser.add_argument("--steps", type=int, default=40)
+    parser.add_argument("--warmup", type=int, default=5)
+    parser.add_argument("--threads", type=int, default=None, help="C++ threads (default: the solver's)")
+    args = parser.parse_args(argv)
+    try:
+        case = load_case(args.case, args.overrides if args.overrides is not None else DEFAULT_SET).case
+    except CaseError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    particles = seed_particles(case)
+    solvers = {name: make_solver(name, case, particles, threads=args.threads) for name in ("cpp", "python")}
+    records = interleaved(solvers, args.steps, args.warmup)
+    medians = {name: float(np.median([ns for ns, _ in samples])) / 1e6 for name, samples in records.items()}
+    print(f"case {case.name} {case.cells} cells, {particles.count} particles, {args.steps} timed steps each")
+    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
+    for name, samples in records.items():
+        stages = " ".join(f"{k}={v:.3f}" for k, v in stage_medians(samples).items())
+        print(f"{name:>6}: median step {medians[name]:.3f} ms  [{stages}]")
+    print(f"ratio python/cpp: {medians['python'] / medians['cpp']:.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
