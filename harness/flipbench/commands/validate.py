@@ -1,0 +1,108 @@
+"""`flipbench validate CASE`: compare a run with its references; exit 0 pass, 1 fail, 2 bad input.
+
+    flipbench validate dam_break_2d --solver python            # runs it into runs/
+    flipbench validate dam_break_2d --run runs                 # reuses runs/dam_break_2d/<solver>/
+    flipbench validate dam_break_2d --run runs/dam_break_2d/cpp
+
+Without --run the case is run first (into --out, default runs/; an existing
+run folder is refused unless --overwrite, like `flipbench run`). The run
+folder gets validation.json and validation.png; the error table is printed,
+with interFoam's errors on the same references where a stored interFoam
+result exists. The tolerances are the case's checks.references; a case
+without any passes with nothing gated.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from .. import runner
+from ..cases import LoadedCase, load_case
+from ..cli import EXIT_BAD_INPUT, EXIT_FAIL, EXIT_OK, add_set_option
+from ..checks import format_table
+from ..references import format_error_table
+from ..schema import Case
+from .reference import resolve_case
+
+ALL_SOLVERS = ("cpp", "python")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("validate", help="compare a run with its reference data", description=__doc__)
+    p.add_argument("case", metavar="CASE", help="case name, case folder or case.yaml")
+    p.add_argument("--solver", choices=(*ALL_SOLVERS, "all"), default=None,
+                   help="solver (default: the case's `solvers`)")
+    p.add_argument("--run", default=None, metavar="DIR",
+                   help="reuse a run: a run folder, or the root holding DIR/<case>/<solver>/")
+    p.add_argument("--out", default="runs", metavar="DIR", help="where to run when --run is not given")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
+    p.add_argument("--threads", type=int, default=None, metavar="N", help="threads per solver")
+    add_set_option(p)
+    p.set_defaults(handler=run)
+
+
+def _solvers(args, case: Case) -> list[str]:
+    if args.solver == "all":
+        return list(ALL_SOLVERS)
+    return [args.solver] if args.solver else list(case.solvers)
+
+
+def _existing_folder(root: Path, case: Case, solver: str) -> Path | None:
+    for candidate in (root, root / case.name / solver):
+        if (candidate / "metrics.csv").is_file() and (candidate / "case.json").is_file():
+            return candidate
+    return None
+
+
+def _stored_case(folder: Path) -> Case:
+    return Case.model_validate(json.loads((folder / "case.json").read_text(encoding="utf-8")))
+
+
+def _run(loaded: LoadedCase, solver: str, args) -> tuple[Path | None, str | None]:
+    """Run the case; (folder, None) or (None, one-line problem)."""
+    problem = runner.preflight(loaded.case, solver, args.out, args.overwrite)
+    if problem:
+        return None, problem
+    result = runner.run_case(loaded, solver, Path(args.out), threads=args.threads, overwrite=args.overwrite)
+    print(f"{loaded.case.name} / {solver}: {result.status} -> {result.folder}")
+    if result.status != "completed":
+        return None, f"the run did not complete ({result.status}: {result.error})"
+    return result.folder, None
+
+
+def _validate(folder: Path, loaded: LoadedCase) -> bool:
+    from ..validation import validate_run_folder
+
+    stored = _stored_case(folder)
+    # Geometry and measurements from what was run; tolerances from the case as given now.
+    case = stored.model_copy(update={"checks": loaded.case.checks})
+    outcome = validate_run_folder(folder, case, pd.read_csv(folder / "metrics.csv"))
+    print(f"\n{case.name}: {folder}")
+    print(format_error_table(outcome.table))
+    if outcome.openfoam_table is not None and not outcome.openfoam_table.empty:
+        print("interFoam (stored reference/openfoam/), same references:")
+        print(format_error_table(outcome.openfoam_table))
+    print(format_table(outcome.results) if outcome.results else "  (no checks.references: nothing gated)")
+    print("wrote " + ", ".join(str(p) for p in outcome.files))
+    return outcome.passed
+
+
+def run(args) -> int:
+    loaded = load_case(resolve_case(args.case), args.overrides)
+    status = EXIT_OK
+    for solver in _solvers(args, loaded.case):
+        if args.run:
+            folder = _existing_folder(Path(args.run), loaded.case, solver)
+            problem = None if folder else f"no run folder at {args.run} or {Path(args.run) / loaded.case.name / solver}"
+        else:
+            folder, problem = _run(loaded, solver, args)
+        if problem:
+            print(f"flipbench validate: {problem}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        if not _validate(folder, loaded):
+            status = EXIT_FAIL
+    return status
