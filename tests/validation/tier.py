@@ -1,0 +1,71 @@
+"""The validation tier's runs: each (case, variant, solver) is run once per session.
+
+Not a conftest.py: tests/conftest.py is imported by name elsewhere, and two modules
+called conftest would shadow each other.
+
+TIER_RUNS lists what the tier runs and with which `--set` overrides (coarser
+where the full case would take minutes; each case README says so). The
+tolerances are never set here: they are the case files' checks.references,
+the numbers the gate uses. Run folders go to $FLIPBENCH_VALIDATION_OUT (kept,
+with validation.json and validation.png) or to a pytest temp folder.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from flipbench import runner
+from flipbench.cases import LoadedCase, load_case
+
+ROOT = Path(__file__).resolve().parents[2]
+#: Every tier run skips the particle files (not read by any reference) to save time.
+COMMON = ("output.particles=false",)
+
+
+@dataclass(frozen=True)
+class TierRun:
+    case: str
+    variant: str  # label in the test id
+    overrides: tuple[str, ...] = ()
+
+    def load(self) -> LoadedCase:
+        return load_case(ROOT / "cases" / self.case, list(COMMON + self.overrides))
+
+
+TIER_RUNS = (
+    # 80 x 80 x 2 cells (h = 7.3 mm, 12,800 particles) instead of 160 x 160 x 4: ~20 s in NumPy.
+    TierRun("dam_break_2d", "h7.3mm", ("domain.cells=[80,80,2]",)),
+    TierRun("dam_break_lobovsky", "default"),
+    TierRun("taylor_green_box", "pic", ("transfer.scheme=pic",)),
+    TierRun("taylor_green_box", "flip", ("transfer.scheme=flip",)),
+    TierRun("taylor_green_box", "apic", ("transfer.scheme=apic",)),
+    TierRun("hydrostatic_tank", "default"),
+)
+
+
+class RunCache:
+    def __init__(self, root: Path):
+        self.root = root
+        self.folders: dict[tuple[TierRun, str], Path] = {}
+
+    def folder(self, tier: TierRun, solver: str) -> Path:
+        key = (tier, solver)
+        if key not in self.folders:
+            problem = runner.solver_problem(solver)
+            if problem:
+                pytest.skip(f"solver {solver} unavailable: {problem}")
+            out = self.root / tier.variant
+            result = runner.run_case(tier.load(), solver, out, overwrite=True)
+            assert result.status == "completed", f"{tier.case}/{solver} {result.status}: {result.error}"
+            self.folders[key] = result.folder
+        return self.folders[key]
+
+
+@pytest.fixture(scope="session")
+def tier_runs(tmp_path_factory) -> RunCache:
+    kept = os.environ.get("FLIPBENCH_VALIDATION_OUT")
+    return RunCache(Path(kept) if kept else tmp_path_factory.mktemp("validation"))
