@@ -195,9 +195,9 @@ def test_p2g_then_g2p_reproduces_uniform_flow():
     velocities = np.repeat(flow[:, None], points.shape[1], axis=1)
     stencils = transfer.Sampler(points, grid).faces()
     faces, _ = transfer.particles_to_grid(stencils, points, velocities)
-    back = transfer.grid_to_particles(stencils, faces, faces, velocities, "flip", 0.95)
+    back, _ = transfer.grid_to_particles(stencils, faces, faces, velocities, "flip", 0.95)
     np.testing.assert_allclose(back, velocities, rtol=0, atol=1e-13)
-    np.testing.assert_allclose(transfer.grid_to_particles(stencils, faces, faces, velocities, "pic", 0),
+    np.testing.assert_allclose(transfer.grid_to_particles(stencils, faces, faces, velocities, "pic", 0)[0],
                                velocities, rtol=0, atol=1e-13)
 
 
@@ -213,7 +213,7 @@ def test_apic_keeps_linear_and_angular_momentum_of_a_rigid_rotation():
     affine = np.repeat(rotation[:, :, None], points.shape[1], axis=2)
     stencils = transfer.Sampler(points, grid).faces()
     faces, _ = transfer.particles_to_grid(stencils, points, velocities, affine)
-    back = transfer.grid_to_particles(stencils, faces, faces, velocities, "apic", 0)
+    back, _ = transfer.grid_to_particles(stencils, faces, faces, velocities, "apic", 0)
     back_affine = transfer.apic_affine(stencils, faces)
     momentum = lambda v: v.sum(axis=1)  # noqa: E731
     angular = lambda v: np.cross(points - centre, v, axis=0).sum(axis=1)  # noqa: E731
@@ -315,7 +315,8 @@ def test_run_stage_reruns_one_stage_and_times_it():
     with pytest.raises(ValueError):
         solver.run_stage("p2g")  # nothing to re-run before the first step
     solver.step()
-    assert solver.run_stage("p2g") > 0
+    for stage in ("density_estimate", "p2g", "forces", "pressure", "extrapolate", "g2p", "advect", "g2p"):
+        assert solver.run_stage(stage) > 0
     with pytest.raises(ValueError):
         solver.run_stage("density_correction")  # not enabled in this case
 

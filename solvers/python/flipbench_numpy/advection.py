@@ -61,15 +61,17 @@ def keep_inside(grid, points: np.ndarray, velocities: np.ndarray | None) -> None
         clamp_to_domain(grid, points, velocities)
 
 
-def advect(grid, points, velocities, faces, dt: float, method: str, sampler: Sampler) -> None:
+def advect(grid, points, velocities, faces, dt: float, method: str, grid_velocity=None) -> None:
     """x_p += dt v (thesis, `euler`) or the grid midpoint rule (`rk2`), then keep_inside.
 
-    rk2: x_mid = x_p + dt/2 interp(u)(x_p), x_p += dt interp(u)(x_mid).
-    `sampler` holds the stencils at the current positions.
+    rk2: x_mid = x_p + dt/2 interp(u)(x_p), x_p += dt interp(u)(x_mid);
+    `grid_velocity` is interp(u)(x_p) if already known (G2P computes it).
     """
     if method == "euler":
         points += dt * velocities
     else:
-        midpoint = points + 0.5 * dt * interpolate(sampler.faces(), faces)
+        if grid_velocity is None:
+            grid_velocity = interpolate(Sampler(points, grid).faces(), faces)
+        midpoint = points + 0.5 * dt * grid_velocity
         points += dt * interpolate(Sampler(midpoint, grid).faces(), faces)
     keep_inside(grid, points, velocities)

@@ -34,6 +34,7 @@ class StepContext:
     size: StepSize
     stats: dict = field(default_factory=dict)
     sampler: transfer.Sampler | None = None  # stencils at the current positions, None when stale
+    grid_velocity: np.ndarray | None = None  # interp(u)(x_p) from G2P, (3, N)
 
     @property
     def dt(self) -> float:
@@ -82,10 +83,15 @@ class NumpySolver:
         return [stage for stage in stages if stage is not None]
 
     # ------------------------------------------------------------------ stages
+    def _sampler(self, ctx: StepContext) -> transfer.Sampler:
+        """Stencils at the current positions, rebuilt after the particles moved."""
+        if ctx.sampler is None:
+            ctx.sampler = transfer.Sampler(self._x, self.grid)
+        return ctx.sampler
+
     def _density_estimate(self, ctx: StepContext) -> None:
         """Stage 1: rho/rho0, N_i and the cell types from the unmoved particles."""
-        ctx.sampler = transfer.Sampler(self._x, self.grid)
-        self._estimate = density.estimate_density(self.grid, ctx.sampler, self.case.particles_per_cell)
+        self._estimate = density.estimate_density(self.grid, self._sampler(ctx), self.case.particles_per_cell)
         self._cell_type = self.grid.cell_types(self._estimate.counts)
         self._fluid_faces = self.grid.fluid_adjacent_faces(self._cell_type)
 
@@ -97,7 +103,7 @@ class NumpySolver:
         runs = settings.mode == "always" or (settings.mode == "adaptive" and over > 0)
         ctx.stats.update(dc_cells_over=over, dc_triggered=runs)
         if runs:
-            result = density.correct_density(self._poisson, ctx.sampler, self._estimate, self._cell_type,
+            result = density.correct_density(self._poisson, self._sampler(ctx), self._estimate, self._cell_type,
                                              triggered, settings)
             ctx.sampler = None  # the particles moved
             ctx.stats.update(dc_solve_cells=result.solve_cells, dc_iterations=result.iterations,
@@ -105,9 +111,8 @@ class NumpySolver:
 
     def _p2g(self, ctx: StepContext) -> None:
         """Stage 3: splat velocities to faces; keep u_old and the weight sums."""
-        if ctx.sampler is None:
-            ctx.sampler = transfer.Sampler(self._x, self.grid)
-        self._faces, self._weight_sums = transfer.particles_to_grid(ctx.sampler.faces(), self._x, self._v, self._c)
+        stencils = self._sampler(ctx).faces()
+        self._faces, self._weight_sums = transfer.particles_to_grid(stencils, self._x, self._v, self._c)
         self._old_faces = [face.copy() for face in self._faces]
 
     def _forces(self, ctx: StepContext) -> None:
@@ -135,16 +140,16 @@ class NumpySolver:
     def _g2p(self, ctx: StepContext) -> None:
         """Stage 7: PIC / FLIP (eq. 29) / APIC back to the particles."""
         scheme = self.case.transfer
-        new_v = transfer.grid_to_particles(
-            ctx.sampler.faces(), self._faces, self._old_faces, self._v, scheme.scheme, scheme.flip_ratio)
+        new_v, ctx.grid_velocity = transfer.grid_to_particles(
+            self._sampler(ctx).faces(), self._faces, self._old_faces, self._v, scheme.scheme, scheme.flip_ratio)
         if self._c is not None:
-            self._c = transfer.apic_affine(ctx.sampler.faces(), self._faces)
+            self._c = transfer.apic_affine(self._sampler(ctx).faces(), self._faces)
         self._v = new_v
 
     def _advect(self, ctx: StepContext) -> None:
         """Stage 8: euler or rk2, then back inside the domain and out of solids."""
-        advection.advect(self.grid, self._x, self._v, self._faces, ctx.dt, self.case.advection, ctx.sampler)
-        ctx.sampler = None  # the particles moved
+        advection.advect(self.grid, self._x, self._v, self._faces, ctx.dt, self.case.advection, ctx.grid_velocity)
+        ctx.sampler = ctx.grid_velocity = None  # the particles moved
 
     # ------------------------------------------------------------------ stepping
     def _empty_stats(self, size: StepSize) -> dict:

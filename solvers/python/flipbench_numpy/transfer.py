@@ -163,17 +163,16 @@ def grid_to_particles(stencils, faces, old_faces, velocities, scheme, flip_ratio
 
     pic/apic: v_p = interp(u)(x_p).
     flip: v_p = r (v_p + interp(u - u_old)(x_p)) + (1 - r) interp(u)(x_p).
-    Returns the new (3, N) velocities.
+    Returns the new (3, N) velocities and the (3, N) grid velocity interp(u)(x_p).
     """
+    pic = interpolate(stencils, faces)
+    if scheme != "flip":
+        return pic.copy(), pic
     result = np.empty_like(velocities)
     for axis, stencil in enumerate(stencils):
-        if scheme == "flip":
-            pic = stencil.gather(faces[axis])
-            delta = stencil.gather(faces[axis] - old_faces[axis])
-            result[axis] = flip_ratio * (velocities[axis] + delta) + (1.0 - flip_ratio) * pic
-        else:
-            result[axis] = stencil.gather(faces[axis])
-    return result
+        delta = stencil.gather(faces[axis] - old_faces[axis])
+        result[axis] = flip_ratio * (velocities[axis] + delta) + (1.0 - flip_ratio) * pic[axis]
+    return result, pic
 
 
 def apic_affine(stencils, faces) -> np.ndarray:
