@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from flipbench.cases import load_case
 from flipbench.solver_api import CELL_AIR, CELL_FLUID, CELL_SOLID, STAGES
 

@@ -9,7 +9,6 @@ import shutil
 import pandas as pd
 import pytest
 from conftest import DAM_BREAK_2D, SMALL_DAM, fake_factory
-
 from flipbench import compare, runner
 from flipbench.cases import load_case
 from flipbench.cli import main

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from flipbench import metrics
 from flipbench.schema import Case
 

@@ -5,24 +5,20 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import ClassVar
 
 import meshio
 import numpy as np
 import pandas as pd
 import pytest
 from conftest import DAM_BREAK_2D, SMALL_DAM, CrashingSolver, FakeSolver, fake_factory
-
 from flipbench import checks, runner
 from flipbench.cases import load_case
 from flipbench.cli import main
 from flipbench.output import read_image_vti, read_pvd
 
 SMALL_ARGS = [a for item in SMALL_DAM for a in ("--set", item)]
-CONTRACT_COLUMNS = (
-    "time, step, particles, particles_outside, volume, volume_drift, fluid_cells, div_l2, div_linf, "
-    "rho_p50, rho_p95, rho_p99, rho_max, frac_rho_over_1p1, kinetic_energy, potential_energy, "
-    "front_x, column_height, density_correction_steps, wall_ms_median"
-).split(", ")
+CONTRACT_COLUMNS = ["time", "step", "particles", "particles_outside", "volume", "volume_drift", "fluid_cells", "div_l2", "div_linf", "rho_p50", "rho_p95", "rho_p99", "rho_max", "frac_rho_over_1p1", "kinetic_energy", "potential_energy", "front_x", "column_height", "density_correction_steps", "wall_ms_median"]
 SUMMARY_KEYS = ("case_hash", "case_files", "overrides", "solver", "seed", "provenance", "wall_time_s",
                 "final_metrics", "checks", "checks_passed", "status")
 
@@ -55,7 +51,7 @@ def test_particle_files_read_back_with_meshio(python_run):
 def test_grid_files_hold_the_cell_fields_and_match_metrics(python_run):
     _, folder = python_run
     table = pd.read_csv(folder / "metrics.csv")
-    fields, spacing, origin = read_image_vti(folder / f"grid_{len(table) - 1:05d}.vti")
+    fields, spacing, _ = read_image_vti(folder / f"grid_{len(table) - 1:05d}.vti")
     assert {"density_ratio", "cell_type", "pressure", "divergence"} <= set(fields)
     assert fields["density_ratio"].shape == (40, 40, 1) and spacing == pytest.approx(0.0146)
     fluid = fields["cell_type"] == 1
@@ -199,7 +195,7 @@ def test_non_tty_run_prints_one_line_per_solver(tmp_path, capsys, monkeypatch):
 
 
 def test_crashed_run_exits_two_and_keeps_what_was_written(tmp_path, small_dam):
-    factory = lambda name, case, particles, threads=None: CrashingSolver(case, particles, threads)  # noqa: E731
+    factory = lambda name, case, particles, threads=None: CrashingSolver(case, particles, threads)
     result = runner.run_case(small_dam, "fake", tmp_path, solver_factory=factory)
     assert result.status == "crashed" and result.exit_code == 2 and "below dt_min" in result.error
     assert len(pd.read_csv(result.folder / "metrics.csv")) == 1  # the t = 0 output
@@ -220,7 +216,7 @@ class InterruptedSolver(FakeSolver):
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_complete_files(tmp_path, small_dam):
-    factory = lambda name, case, particles, threads=None: InterruptedSolver(case, particles, threads)  # noqa: E731
+    factory = lambda name, case, particles, threads=None: InterruptedSolver(case, particles, threads)
     result = runner.run_case(small_dam, "fake", tmp_path, solver_factory=factory)
     assert result.status == "interrupted" and result.exit_code == 2
     table = pd.read_csv(result.folder / "metrics.csv")
@@ -363,7 +359,7 @@ def test_provenance_names_this_commit_and_machine():
 
     record = provenance.collect(threads=2)
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
-                          text=True).stdout.strip()
+                          text=True, check=True).stdout.strip()
     assert record["git"]["commit"] == head and isinstance(record["git"]["dirty"], bool)
     assert record["machine"]["threads"] == 2 and record["machine"]["cores"] >= 1
     assert record["libraries"]["numpy"] == np.__version__
@@ -373,7 +369,7 @@ def test_provenance_names_this_commit_and_machine():
 class SpyingSolver(FakeSolver):
     """Records what summary.json says at its 8th step, in the middle of the run."""
 
-    seen: dict = {}
+    seen: ClassVar[dict] = {}
 
     def step(self):
         if self._steps == 7:

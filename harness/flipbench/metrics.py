@@ -230,7 +230,7 @@ def column_height(ratio: np.ndarray, case: Case) -> float:
 
 def water_level(ratio: np.ndarray, case: Case, x: float) -> float:
     """Height [m] of the contiguous liquid run from the floor in the cell column holding x."""
-    i = min(max(int(math.floor(x / case.cell_size)), 0), case.cells[0] - 1)
+    i = min(max(math.floor(x / case.cell_size), 0), case.cells[0] - 1)
     column = ratio[i, :, :].mean(axis=1)
     return _run_length(column >= LIQUID_RATIO) * case.cell_size
 
@@ -276,7 +276,7 @@ def measure(case: Case, views: Views, initial_volume: float | None = None,
     v0 = vol if initial_volume is None else initial_volume
     speed = max_speed(velocities)
     row: dict[str, float] = {
-        "particles": int(len(positions)),
+        "particles": len(positions),
         "particles_outside": particles_outside(positions, case),
         "volume": vol,
         "volume_drift": vol / v0 - 1.0 if v0 > 0 else 0.0,

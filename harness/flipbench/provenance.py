@@ -35,7 +35,8 @@ def _repo_root() -> Path:
 
 def _git(*args: str, cwd: Path) -> str | None:
     try:
-        done = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=10)
+        done = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True,
+                              timeout=10, check=False)
     except (OSError, subprocess.SubprocessError):
         return None
     return done.stdout.strip() if done.returncode == 0 else None
@@ -103,12 +104,12 @@ def build_info() -> dict[str, Any]:
     if hasattr(_core, "version"):
         try:
             info["core_version"] = str(_core.version())
-        except Exception:  # a broken probe must not break a run
-            pass
+        except Exception as exc:  # noqa: BLE001 - a broken probe must not break a run
+            info["core_version"] = f"version() failed: {exc}"
     if hasattr(_core, "build_info"):
         try:
             info.update(dict(_core.build_info()))
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - a broken probe must not break a run
             info["reason"] = f"build_info() failed: {exc}"
     else:
         info["reason"] = "flipbench._core has no build_info()"

@@ -18,9 +18,10 @@ import math
 import statistics
 import time as _time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -279,7 +280,7 @@ def run_case(loaded: LoadedCase, solver_name: str, out_root: str | Path = "runs"
         _simulate(solver, recorder, on_step)
     except KeyboardInterrupt:
         status, error = "interrupted", "interrupted by the user (Ctrl-C)"
-    except Exception as exc:  # a solver failure is a broken run (exit 2), recorded in the summary
+    except Exception as exc:  # noqa: BLE001 - any solver failure is a broken run (exit 2), recorded
         status, error = "crashed", f"{type(exc).__name__}: {exc}"
         output.write_text(folder / "error.txt", traceback.format_exc())
     if status != "completed":

@@ -14,8 +14,8 @@ from contextlib import nullcontext
 from pathlib import Path
 
 from .. import runner
-from ..checks import format_table
 from ..cases import load_case
+from ..checks import format_table
 from ..cli import EXIT_BAD_INPUT, EXIT_OK, add_set_option
 from ..output import RunFolderExists
 
@@ -44,7 +44,13 @@ class _Bar:
     """A rich progress bar over simulated time, with steps/s and an ETA."""
 
     def __init__(self, label: str, end: float):
-        from rich.progress import BarColumn, Progress, ProgressColumn, TextColumn, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            Progress,
+            ProgressColumn,
+            TextColumn,
+            TimeRemainingColumn,
+        )
         from rich.text import Text
 
         class StepsPerSecond(ProgressColumn):
