@@ -38,10 +38,12 @@ def extrapolate_component(face: np.ndarray, valid: np.ndarray, solid: np.ndarray
 def extrapolate(grid, faces, old_faces, weight_sums, fluid_faces) -> None:
     """Extend velocities two faces into air; unsampled u_old faces copy the new value.
 
-    In place on `faces` and `old_faces` (their FLIP delta becomes 0).
+    In place on `faces` and `old_faces` (their FLIP delta becomes 0; None
+    without FLIP).
     """
     grid.zero_solid_faces(faces)
     for axis in range(3):
         extrapolate_component(faces[axis], fluid_faces[axis], grid.solid_faces[axis])
-        unsampled = weight_sums[axis] <= 0
-        old_faces[axis][unsampled] = faces[axis][unsampled]
+        if old_faces is not None:
+            unsampled = weight_sums[axis] <= 0
+            old_faces[axis][unsampled] = faces[axis][unsampled]

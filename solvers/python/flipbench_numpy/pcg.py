@@ -155,14 +155,14 @@ def pcg(csr, b: np.ndarray, precondition, tolerance: float, max_iterations: int)
     rz = float(r @ z)
     iterations = 0
     while iterations < max_iterations:
-        iterations += 1
         ap = csr @ p
         curvature = float(p @ ap)
-        if curvature <= 0.0:  # exact convergence (p = 0) or a singular direction
+        if not curvature > 0.0:  # breakdown: p = 0 or a singular direction
             break
         alpha = rz / curvature
         x += alpha * p
         r -= alpha * ap
+        iterations += 1
         if np.linalg.norm(r) <= tolerance * b_norm:
             break
         z = precondition(r)

@@ -113,7 +113,7 @@ class NumpySolver:
         """Stage 3: splat velocities to faces; keep u_old and the weight sums."""
         stencils = self._sampler(ctx).faces()
         self._faces, self._weight_sums = transfer.particles_to_grid(stencils, self._x, self._v, self._c)
-        self._old_faces = [face.copy() for face in self._faces]
+        self._old_faces = [face.copy() for face in self._faces] if self.case.transfer.scheme == "flip" else None
 
     def _forces(self, ctx: StepContext) -> None:
         """Stage 4: v += g dt on fluid-adjacent faces."""
