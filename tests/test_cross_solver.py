@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from flipbench import metrics, runner
 from flipbench.cases import load_case
 from flipbench.seeding import seed_particles

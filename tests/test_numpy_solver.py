@@ -10,14 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from flipbench import metrics
 from flipbench.cases import load_case
 from flipbench.schema import DensityCorrection, Solve
 from flipbench.seeding import Particles, seed_particles
 from flipbench.solver_api import CELL_FLUID, STAGES, SolverProtocol
-from flipbench_numpy import NumpySolver, UnstableStepError
-from flipbench_numpy import density, pcg, poisson, transfer
+from flipbench_numpy import NumpySolver, UnstableStepError, density, pcg, poisson, transfer
 from flipbench_numpy.grid import Grid
 from flipbench_numpy.poisson import PoissonSolver
 from flipbench_numpy.pressure import divergence, project
@@ -47,7 +45,7 @@ def cloud(case, count: int, rng, margin: float = 0.0) -> np.ndarray:
 
 
 def test_numpy_solver_implements_the_solver_protocol():
-    case, solver = build("hydrostatic_tank")
+    _, solver = build("hydrostatic_tank")
     assert isinstance(solver, SolverProtocol)
     stats = solver.step()
     assert set(stats["stage_ns"]) == {"density_estimate", "p2g", "forces", "pressure", "extrapolate", "g2p", "advect"}
@@ -109,7 +107,7 @@ def sequential_mic0(matrix, tau: float, sigma: float = 0.25) -> np.ndarray:
     diag, (ax, ay, az) = matrix.diag, matrix.off
     precon = np.zeros(matrix.shape)
     nx, ny, nz = matrix.shape
-    at = lambda a, i, j, k: a[i, j, k] if min(i, j, k) >= 0 else 0.0  # noqa: E731
+    at = lambda a, i, j, k: a[i, j, k] if min(i, j, k) >= 0 else 0.0
     for k in range(nz):
         for j in range(ny):
             for i in range(nx):
@@ -215,8 +213,8 @@ def test_apic_keeps_linear_and_angular_momentum_of_a_rigid_rotation():
     faces, _ = transfer.particles_to_grid(stencils, points, velocities, affine)
     back, _ = transfer.grid_to_particles(stencils, faces, faces, velocities, "apic", 0)
     back_affine = transfer.apic_affine(stencils, faces)
-    momentum = lambda v: v.sum(axis=1)  # noqa: E731
-    angular = lambda v: np.cross(points - centre, v, axis=0).sum(axis=1)  # noqa: E731
+    momentum = lambda v: v.sum(axis=1)
+    angular = lambda v: np.cross(points - centre, v, axis=0).sum(axis=1)
     np.testing.assert_allclose(momentum(back), momentum(velocities), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(angular(back), angular(velocities), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(back_affine, affine, atol=1e-10)

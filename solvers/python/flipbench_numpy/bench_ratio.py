@@ -17,7 +17,6 @@ import sys
 import time
 
 import numpy as np
-
 from flipbench.cases import CaseError, load_case
 from flipbench.seeding import seed_particles
 from flipbench.solver_api import make_solver

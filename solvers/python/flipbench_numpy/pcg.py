@@ -107,7 +107,7 @@ def mic0_inverse_diagonal(matrix: StencilMatrix, tau: float) -> np.ndarray:
     """
     size = int(np.prod(matrix.shape))
     planes = _hyperplanes(matrix.shape)
-    pad = lambda a: np.append(flatten(a), 0.0)  # noqa: E731 - index `size` reads 0
+    pad = lambda a: np.append(flatten(a), 0.0)
     off = [pad(o) for o in matrix.off]
     weights = []  # per axis, in plane order: the coefficient of precon_n^2
     for a in range(3):

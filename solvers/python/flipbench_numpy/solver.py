@@ -14,8 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import advection, density, extrapolation, pressure, transfer, viscosity
-from .poisson import PoissonSolver
+from flipbench.solver_api import StepStats
+
 from .grid import Grid
+from .poisson import PoissonSolver
 from .timestep import StepSize, choose_step
 
 VERSION = "0.1.0"
@@ -152,13 +154,14 @@ class NumpySolver:
         ctx.sampler = ctx.grid_velocity = None  # the particles moved
 
     # ------------------------------------------------------------------ stepping
-    def _empty_stats(self, size: StepSize) -> dict:
-        return dict(step=self._steps + 1, time=size.landing_time, dt=size.dt, stage_ns={}, total_ns=0,
-                    pressure_iterations=0, pressure_residual=0.0, dc_triggered=False, dc_cells_over=0,
-                    dc_solve_cells=0, dc_iterations=0, dc_residual=0.0, viscosity_iterations=0,
-                    max_speed=size.max_speed, cfl_dt=size.cfl_dt)
+    def _empty_stats(self, size: StepSize) -> StepStats:
+        """The StepStats record of solver_api.py, zeros for stages that do not run."""
+        return StepStats(step=self._steps + 1, time=size.landing_time, dt=size.dt, stage_ns={}, total_ns=0,
+                         pressure_iterations=0, pressure_residual=0.0, dc_triggered=False, dc_cells_over=0,
+                         dc_solve_cells=0, dc_iterations=0, dc_residual=0.0, viscosity_iterations=0,
+                         max_speed=size.max_speed, cfl_dt=size.cfl_dt)
 
-    def _step(self, stop: float | None = None) -> dict:
+    def _step(self, stop: float | None = None) -> StepStats:
         size = choose_step(self._v, self.grid.h, self._time, self.case.time, stop)
         ctx = StepContext(size=size, stats=self._empty_stats(size))
         start = _clock.perf_counter_ns()
@@ -171,11 +174,11 @@ class NumpySolver:
         self._context = ctx
         return ctx.stats
 
-    def step(self) -> dict:
+    def step(self) -> StepStats:
         """Advance one CFL step (never past the next output time)."""
         return self._step()
 
-    def advance_to(self, t: float) -> list[dict]:
+    def advance_to(self, t: float) -> list[StepStats]:
         """Step until `time == t` (the last step is shortened to land on t)."""
         records = []
         while self._time < t:
