@@ -12,10 +12,9 @@ import time as _clock
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from . import advection, density, extrapolation, pressure, transfer, viscosity
 from flipbench.solver_api import StepStats
 
+from . import advection, density, extrapolation, pressure, transfer, viscosity
 from .grid import Grid
 from .poisson import PoissonSolver
 from .timestep import StepSize, choose_step
