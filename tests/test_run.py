@@ -387,3 +387,20 @@ def test_summary_reads_running_during_the_run_and_completed_after(tmp_path, smal
     result = runner.run_case(small_dam, "fake", tmp_path, solver_factory=factory)
     assert SpyingSolver.seen["status"] == "running" and SpyingSolver.seen["final_metrics"]["step"] == 5
     assert result.summary["status"] == "completed"
+
+
+def test_compiler_flags_fall_back_to_the_cmake_cache_of_the_newest_build(tmp_path):
+    from flipbench import provenance
+
+    build = tmp_path / "build" / "cp311-test"
+    (build / "CMakeFiles" / "3.25.1").mkdir(parents=True)
+    (build / "_core.cpython-311.so").write_bytes(b"")
+    (build / "CMakeCache.txt").write_text(
+        "CMAKE_BUILD_TYPE:STRING=Release\nCMAKE_CXX_COMPILER:FILEPATH=/usr/bin/g++\n"
+        "CMAKE_CXX_FLAGS:STRING=-march=native\nCMAKE_CXX_FLAGS_RELEASE:STRING=-O3 -DNDEBUG\n")
+    (build / "CMakeFiles" / "3.25.1" / "CMakeCXXCompiler.cmake").write_text(
+        'set(CMAKE_CXX_COMPILER_ID "GNU")\nset(CMAKE_CXX_COMPILER_VERSION "12.2.0")\n')
+    info = provenance.cmake_build_info(tmp_path)
+    assert info["compiler"] == "/usr/bin/g++" and info["flags"] == "-march=native -O3 -DNDEBUG"
+    assert info["compiler_id"] == "GNU" and info["compiler_version"] == "12.2.0"
+    assert provenance.cmake_build_info(tmp_path / "nowhere") is None

@@ -11,6 +11,7 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import platform
+import re
 import subprocess
 import sys
 from importlib import metadata
@@ -94,8 +95,41 @@ def machine_info(threads: int | None = None) -> dict[str, Any]:
     }
 
 
+def _cmake_value(cache: str, key: str) -> str | None:
+    match = re.search(rf"^{re.escape(key)}:[A-Z]+=(.*)$", cache, re.MULTILINE)
+    return match.group(1).strip() if match else None
+
+
+def cmake_build_info(root: Path | None = None) -> dict[str, Any] | None:
+    """Compiler and flags from the CMake cache of the newest build of the module under build/.
+
+    A fallback for a module without build_info(): the cache gives the global
+    flags of the build type, not per-target options (e.g. -fopenmp, -march).
+    """
+    root = root or _repo_root()
+    built = sorted(root.glob("build/*/_core*.so"), key=lambda p: p.stat().st_mtime)
+    if not built or not (built[-1].parent / "CMakeCache.txt").is_file():
+        return None
+    folder = built[-1].parent
+    cache = (folder / "CMakeCache.txt").read_text(encoding="utf-8", errors="replace")
+    build_type = _cmake_value(cache, "CMAKE_BUILD_TYPE") or ""
+    flags = " ".join(f for f in (_cmake_value(cache, "CMAKE_CXX_FLAGS"),
+                                 _cmake_value(cache, f"CMAKE_CXX_FLAGS_{build_type.upper()}")) if f)
+    info = {"source": str(folder / "CMakeCache.txt"), "compiler": _cmake_value(cache, "CMAKE_CXX_COMPILER"),
+            "build_type": build_type, "flags": flags}
+    for probe in folder.glob("CMakeFiles/*/CMakeCXXCompiler.cmake"):
+        text = probe.read_text(encoding="utf-8", errors="replace")
+        ident = re.search(r'set\(CMAKE_CXX_COMPILER_ID "([^"]*)"\)', text)
+        version = re.search(r'set\(CMAKE_CXX_COMPILER_VERSION "([^"]*)"\)', text)
+        info["compiler_id"] = ident.group(1) if ident else None
+        info["compiler_version"] = version.group(1) if version else None
+        break
+    return info
+
+
 def build_info() -> dict[str, Any]:
-    """Compiler and flags of the C++ module, from `flipbench._core.build_info()` when it has one."""
+    """Compiler and flags of the C++ module: `flipbench._core.build_info()` when it has one,
+    else the CMake cache of its build (see cmake_build_info)."""
     try:
         from flipbench import _core  # type: ignore[attr-defined]
     except ImportError as exc:
@@ -112,7 +146,8 @@ def build_info() -> dict[str, Any]:
         except Exception as exc:  # noqa: BLE001 - a broken probe must not break a run
             info["reason"] = f"build_info() failed: {exc}"
     else:
-        info["reason"] = "flipbench._core has no build_info()"
+        info["reason"] = "flipbench._core has no build_info(); flags read from the CMake cache"
+        info.update(cmake_build_info() or {"reason": "flipbench._core has no build_info(), no CMake cache found"})
     return info
 
 
