@@ -61,6 +61,11 @@ def test_stages_whose_effect_is_absent_are_not_run():
     assert stats["pressure_iterations"] == 0 and not stats["dc_triggered"]
 
 
+def test_density_correction_mode_off_is_not_run_even_when_listed():
+    _, solver = build("dense_blob", SMALL_BLOB + ["density_correction.mode=off"])
+    assert "density_correction" not in solver.step()["stage_ns"]
+
+
 def test_projection_leaves_fluid_cells_divergence_free():
     case, solver = build("dam_break_2d", SMALL_DAM)
     for _ in range(5):

@@ -52,7 +52,7 @@ class NumpySolver:
     def __init__(self, case, particles, threads: int | None = None):
         self.case = case
         self.grid = Grid(case)
-        self._poisson = PoissonSolver(self.grid) if case.has("pressure") or case.has("density_correction") else None
+        self._poisson = PoissonSolver(self.grid)  # allocates nothing until a solve runs
         self.threads = threads  # NumPy runs single-threaded here; accepted for the interface
         self._x = np.array(particles.positions, dtype=np.float64).T.copy()
         self._v = np.array(particles.velocities, dtype=np.float64).T.copy()
@@ -68,11 +68,15 @@ class NumpySolver:
         self._stages = self._enabled_stages()
 
     def _enabled_stages(self):
-        """The eight stages of DESIGN.md in order; a stage whose effect is off is not listed."""
+        """The eight stages of DESIGN.md in order; a stage whose effect is off is not listed.
+
+        Density correction with `mode: off` never runs, so it is not listed either.
+        """
         has = self.case.has
+        correct = has("density_correction") and self.case.density_correction.mode != "off"
         stages = [
             ("density_estimate", self._density_estimate),
-            ("density_correction", self._density_correction) if has("density_correction") else None,
+            ("density_correction", self._density_correction) if correct else None,
             ("p2g", self._p2g),
             ("forces", self._forces) if has("gravity") else None,
             ("viscosity", self._viscosity) if has("viscosity") else None,
