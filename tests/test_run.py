@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 from typing import ClassVar
 
@@ -353,8 +358,6 @@ def test_json_output_writes_nan_as_null(tmp_path):
 
 
 def test_provenance_names_this_commit_and_machine():
-    import subprocess
-
     from flipbench import provenance
 
     record = provenance.collect(threads=2)
@@ -404,3 +407,25 @@ def test_compiler_flags_fall_back_to_the_cmake_cache_of_the_newest_build(tmp_pat
     assert info["compiler"] == "/usr/bin/g++" and info["flags"] == "-march=native -O3 -DNDEBUG"
     assert info["compiler_id"] == "GNU" and info["compiler_version"] == "12.2.0"
     assert provenance.cmake_build_info(tmp_path / "nowhere") is None
+
+
+def test_sigint_to_a_real_run_exits_two_and_keeps_readable_files(tmp_path):
+    """Ctrl-C, as a terminal sends it, to a `flipbench run` subprocess."""
+    command = [sys.executable, "-m", "flipbench.cli", "run", str(DAM_BREAK_2D), "--solver", "python",
+               "--out", str(tmp_path), *SMALL_ARGS, "--set", "time.end=5"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env={**os.environ, "CI": "true"})
+    table = tmp_path / "dam_break_2d" / "python" / "metrics.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (not table.is_file() or len(table.read_text().splitlines()) < 3):
+        time.sleep(0.1)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 2, err
+    assert "interrupted" in err and "Traceback" not in err
+    summary = json.loads((tmp_path / "dam_break_2d" / "python" / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    rows = pd.read_csv(table)
+    assert len(rows) >= 2 and rows["time"].iloc[-1] < 5
+    last = meshio.read(table.parent / f"particles_{len(rows) - 1:05d}.vtu")
+    assert len(last.points) == 1600
