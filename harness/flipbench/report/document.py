@@ -152,7 +152,8 @@ class Report:
         note = f'<p class="tablenote">{html.escape(table.note)}</p>' if table.note else ""
         link = f'<a href="{html.escape(table.name)}.csv">{html.escape(table.name)}.csv</a>'
         return (f"<h4>{html.escape(table.title)} <small>({link})</small></h4>"
-                f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>{note}")
+                f'<div class="wide"><table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table></div>'
+                f"{note}")
 
     def _html_figure(self, figure: Figure) -> str:
         data = base64.b64encode((self.folder / f"{figure.name}.png").read_bytes()).decode("ascii")
@@ -183,12 +184,13 @@ _HTML_PAGE = """<!DOCTYPE html>
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{title}</title>
 <style>
-body {{ font-family: system-ui, -apple-system, "Segoe UI", sans-serif; max-width: 1100px;
+body {{ font-family: system-ui, -apple-system, "Segoe UI", sans-serif; max-width: 1240px;
        margin: 2em auto; padding: 0 1em; color: #222; line-height: 1.45; }}
 h1 {{ border-bottom: 2px solid #345; padding-bottom: .2em; }}
 h2 {{ margin-top: 2em; border-bottom: 1px solid #ccc; }}
 table {{ border-collapse: collapse; margin: .5em 0 1em; font-size: 90%; }}
-th, td {{ border: 1px solid #bbb; padding: .25em .6em; text-align: right; }}
+th, td {{ border: 1px solid #bbb; padding: .25em .6em; text-align: right; white-space: nowrap; }}
+.wide {{ overflow-x: auto; }}
 th {{ background: #eef2f6; }}
 td:first-child, th:first-child {{ text-align: left; }}
 tbody tr:nth-child(even) {{ background: #f8f9fa; }}

@@ -66,12 +66,15 @@ def studies_from_records(records: list[dict]) -> list[Study]:
     """Group the successful points of a sweep by study and pick each study's primary error."""
     by_study: dict[str, list[dict]] = {}
     axes: dict[str, list[str]] = {}
+    first: dict[str, dict[str, str]] = {}
     for record in records:
         if "result" not in record:
             continue
         point = record["point"]
-        row = {"solver": point["solver"], **{a: v for a, v in point["labels"]}, **record["result"]}
-        row["point"] = point_label(point["labels"])
+        labels = {a: v for a, v in point["labels"]}
+        baseline = first.setdefault(point["study"], labels)
+        row = {"solver": point["solver"], **labels, **record["result"]}
+        row["point"] = point_label([(a, v) for a, v in point["labels"] if baseline.get(a) != v])
         by_study.setdefault(point["study"], []).append(row)
         axes.setdefault(point["study"], [a for a, _ in point["labels"]])
     studies = []
@@ -84,6 +87,7 @@ def studies_from_records(records: list[dict]) -> list[Study]:
 
 
 def point_label(labels: list) -> str:
+    """`axis=value, ...` for the axes that differ from the study's first point ("baseline" if none)."""
     return ", ".join(f"{axis}={value}" for axis, value in labels) or "baseline"
 
 
@@ -112,6 +116,7 @@ def pareto_figure(studies: list[Study]):
             ax.annotate(_short(r["point"]), (r[COST], r[study.error]), fontsize=6.5,
                         xytext=(4, 3), textcoords="offset points")
         ax.set_xscale("log")
+        plots.plain_log_axis(ax.xaxis)
         ax.set_xlabel("wall time per simulated second [s]")
         ax.set_ylabel(ERROR_NAMES.get(study.error, study.error), fontsize=8)
         ax.set_title(study.name, fontsize=10)
@@ -156,11 +161,12 @@ def paragraph(study: Study) -> str:
     if front.empty:
         return f"{study.name}: no point has both a cost and a {what}."
     cheap, best = front.iloc[0], front.sort_values(study.error).iloc[0]
-    parts = [f"In {study.name} (measured by {what}), the cheapest point on the Pareto front is "
+    base = baseline_of(study)
+    setting = ", ".join(f"{a}={base[a]}" for a in study.axes)
+    parts = [f"In {study.name} (baseline {setting}; measured by {what}), the cheapest point on the Pareto front is "
              f"{cheap['point']} at {cheap[COST]:.3g} s of wall time per simulated second with an error of "
              f"{cheap[study.error]:.3g}; the most accurate is {best['point']} at {best[COST]:.3g} s/s "
              f"with {best[study.error]:.3g}."]
-    base = baseline_of(study)
     for _, r in study.frame.iloc[1:].iterrows():
         changed = [a for a in study.axes if r[a] != base[a]]
         if len(changed) != 1 or r["solver"] != base["solver"]:

@@ -27,13 +27,25 @@ def subplots(count: int, columns: int = 2, size: tuple[float, float] = (5.2, 3.6
 
 
 def histogram_steps(ax, edges: np.ndarray, counts: np.ndarray, label: str, colour: str | None) -> None:
-    """Fraction of fluid cells per rho/rho0 bin as a step line; the open last bin is drawn 1 wide."""
+    """Fraction of fluid cells per unit rho/rho0 (bins above 2 are wider), as a step line.
+
+    Dividing by the bin width keeps the wide upper bins from looking taller
+    than they are; the open last bin is drawn 1 wide.
+    """
     edges = np.array(edges, dtype=np.float64)
     if not math.isfinite(edges[-1]):
         edges[-1] = edges[-2] + 1.0
     total = counts.sum()
     fraction = counts / total if total else counts.astype(np.float64)
-    ax.stairs(fraction, edges, label=label, color=colour, linewidth=1.4)
+    ax.stairs(fraction / np.diff(edges), edges, label=label, color=colour, linewidth=1.4)
+
+
+def plain_log_axis(axis) -> None:
+    """A log axis labelled 2, 5, 10 ... instead of 2x10^0."""
+    from matplotlib.ticker import FormatStrFormatter
+
+    axis.set_major_formatter(FormatStrFormatter("%g"))
+    axis.set_minor_formatter(FormatStrFormatter("%g"))
 
 
 def mode_colour(mode: str) -> str | None:

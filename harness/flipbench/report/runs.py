@@ -35,6 +35,7 @@ class Sample:
 
     row: dict[str, float]
     histogram: np.ndarray
+    positions: np.ndarray | None = None  # kept only when the run asks (renders)
 
 
 @dataclass
@@ -68,8 +69,10 @@ class TimedRun:
     """One solver on one case, stepped until `time.end`, sampled every `sample_every` seconds."""
 
     def __init__(self, loaded: LoadedCase, solver_name: str, threads: int | None = None,
-                 sample_every: float | None = None, factory: SolverFactory = make_solver):
+                 sample_every: float | None = None, factory: SolverFactory = make_solver,
+                 keep_positions: bool = False):
         self.case = loaded.case
+        self.keep_positions = keep_positions
         self.solver = factory(solver_name, self.case, seed_particles(self.case), threads=threads)
         self.record = RunRecord(solver_name, str(getattr(self.solver, "version", "unknown")), threads)
         self.sample_every = sample_every or self.case.time.output_every
@@ -101,11 +104,13 @@ class TimedRun:
         return self.record
 
     def _sample(self, after_step: bool) -> None:
-        measured = metrics.measure(self.case, metrics.Views.of(self.solver), self.initial_volume, after_step)
+        views = metrics.Views.of(self.solver)
+        measured = metrics.measure(self.case, views, self.initial_volume, after_step)
         if self.initial_volume is None:
             self.initial_volume = measured.row["volume"]
         row = {"time": float(self.solver.time), "step": int(self.solver.steps), **measured.row}
-        self.record.samples.append(Sample(row, measured.histogram))
+        kept = np.asarray(views.positions) if self.keep_positions else None
+        self.record.samples.append(Sample(row, measured.histogram, kept))
 
 
 def stage_medians_ms(record: RunRecord, warmup: int = 0) -> dict[str, float]:

@@ -109,11 +109,11 @@ def run_threshold(spec: ThresholdSpec, factory: SolverFactory = make_solver,
 # --------------------------------------------------------------------------- tables
 
 
-def table_rows(result: ThresholdResult) -> list[dict]:
+def cost_rows(result: ThresholdResult) -> list[dict]:
+    """Per mode: ms/step (median over runs of each run's mean) with its interval, trigger share, speed-up."""
     rows = []
     for mode, runs in result.modes.items():
         cost = timing.median_interval(runs.run_costs_ms)
-        sampled = runs.sampled
         speed = result.speedup(mode) if mode.startswith("adaptive") else None
         steps = [len(r.steps) for r in runs.records]
         rows.append({
@@ -132,10 +132,26 @@ def table_rows(result: ThresholdResult) -> list[dict]:
             "speedup_vs_always": speed.median if speed else math.nan,
             "speedup_low": speed.low if speed else math.nan,
             "speedup_high": speed.high if speed else math.nan,
+        })
+    return rows
+
+
+def accuracy_rows(result: ThresholdResult) -> list[dict]:
+    """Per mode: the worst density, volume drift and divergence over the first run's samples."""
+    rows = []
+    for mode, runs in result.modes.items():
+        sampled = runs.sampled
+        rows.append({
+            "case": result.case_name,
+            "solver": result.spec.solver,
+            "variant": result.spec.variant,
+            "mode": mode,
             "rho_max": sampled.worst("rho_max"),
             "rho_p99": sampled.worst("rho_p99"),
+            "frac_rho_over_1p1": sampled.worst("frac_rho_over_1p1"),
             "volume_drift_max": sampled.worst("volume_drift", absolute=True),
             "div_linf_norm_max": sampled.worst("div_linf_norm"),
+            "samples": len(sampled.samples),
         })
     return rows
 
@@ -193,7 +209,7 @@ def histogram_figure(result: ThresholdResult):
         ax.set_xlim(0, upper)
         ax.set_title(f"{result.case_name} · {result.spec.solver} · t = {t:.3g} s", fontsize=9)
         ax.set_xlabel("ρ/ρ0")
-        ax.set_ylabel("fraction of fluid cells")
+        ax.set_ylabel("fraction of fluid cells per unit ρ/ρ0")
         ax.legend(fontsize=7)
     fig.tight_layout()
     return fig

@@ -1,0 +1,110 @@
+"""What `flipbench report` runs: the full profile (~10 min on 2 cores) and --quick (~2 min, CI).
+
+Each section lists specs for both solvers; the report keeps those whose
+solver is importable and says which it dropped. The Python solver runs
+smaller variants of the cases (said in the tables' `variant` column): it is
+about 30x slower than C++, and the threshold comparison needs many runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .stages import StageSpec
+from .threshold import ThresholdSpec
+
+ROOT = Path(__file__).resolve().parents[3]  # the checkout (editable install)
+CASES = ROOT / "cases"
+SWEEPS = ROOT / "sweeps"
+
+#: dam_break_2d at a quarter of its resolution: 40 x 40 x 1 cells, ~1,600 particles.
+DAM_QUARTER = ("domain.refine=0.25",)
+#: dense_blob on 12^3 instead of 25^3 cells (~13,800 particles, the same 4.4x packing).
+BLOB_SMALL = ("domain.refine=0.48",)
+
+
+@dataclass(frozen=True)
+class RenderSpec:
+    case: str
+    solver: str
+    overrides: tuple[str, ...] = ()
+    times: tuple[float, ...] = (0.0, 0.25, 0.5)
+    variant: str = "as in the case file"
+
+
+@dataclass(frozen=True)
+class Profile:
+    name: str
+    threshold: tuple[ThresholdSpec, ...]
+    stages: tuple[StageSpec, ...]
+    sweep_file: Path
+    renders: tuple[RenderSpec, ...]
+    sweep_workers: int = 1  # points side by side would disturb each other's wall times
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+
+def _case(name: str) -> str:
+    return str(CASES / name)
+
+
+def _stage_specs(steps: int) -> tuple[StageSpec, ...]:
+    specs = []
+    for solver, variants in (("cpp", {}), ("python", {"dense_blob": (BLOB_SMALL, "12^3 cells"),
+                                                      "dam_break_2d": (DAM_QUARTER, "40x40x1 cells")})):
+        for case in ("dense_blob", "dam_break_2d", "taylor_green_box"):
+            overrides, variant = variants.get(case, ((), "as in the case file"))
+            specs.append(StageSpec(_case(case), solver, overrides, variant, steps=steps))
+    return tuple(specs)
+
+
+#: Renders when only the Python solver is available (the first available spec per case is used).
+PYTHON_RENDERS = (
+    RenderSpec(_case("dense_blob"), "python", BLOB_SMALL, (0.0, 0.2, 0.4), "12^3 cells"),
+    RenderSpec(_case("dam_break_2d"), "python", DAM_QUARTER, (0.0, 0.1, 0.2), "40x40x1 cells"),
+)
+
+
+def quick() -> Profile:
+    return Profile(
+        name="quick",
+        threshold=(
+            ThresholdSpec(_case("dense_blob"), "cpp", ("time.end=0.3",), "t <= 0.3 s", repeats=3),
+            ThresholdSpec(_case("dam_break_2d"), "cpp", ("time.end=0.1",), "t <= 0.1 s", repeats=3),
+            ThresholdSpec(_case("dense_blob"), "python", BLOB_SMALL + ("time.end=0.15",),
+                          "12^3 cells, t <= 0.15 s", repeats=3),
+            ThresholdSpec(_case("dam_break_2d"), "python", DAM_QUARTER + ("time.end=0.1",),
+                          "40x40x1 cells, t <= 0.1 s", repeats=3),
+        ),
+        stages=_stage_specs(steps=8),
+        sweep_file=SWEEPS / "accuracy_vs_cost_quick.yaml",
+        renders=(
+            RenderSpec(_case("dense_blob"), "cpp", times=(0.0, 0.2, 0.4)),
+            RenderSpec(_case("dam_break_2d"), "cpp", DAM_QUARTER, (0.0, 0.1, 0.2), "40x40x1 cells"),
+        ) + PYTHON_RENDERS,
+        notes=("--quick: 3 repeats per mode (an order-statistic interval from 3 runs covers the "
+               "median with 75 % only: the table gives the coverage), short time windows, coarse sweep.",),
+    )
+
+
+def full() -> Profile:
+    return Profile(
+        name="full",
+        threshold=(
+            ThresholdSpec(_case("dense_blob"), "cpp", ("time.end=1.0",), "t <= 1 s", repeats=7),
+            ThresholdSpec(_case("dam_break_2d"), "cpp", ("time.end=0.3",), "t <= 0.3 s", repeats=7),
+            ThresholdSpec(_case("dense_blob"), "python", BLOB_SMALL + ("time.end=0.5",),
+                          "12^3 cells, t <= 0.5 s", repeats=6),
+            ThresholdSpec(_case("dam_break_2d"), "python", DAM_QUARTER + ("time.end=0.3",),
+                          "40x40x1 cells, t <= 0.3 s", repeats=6),
+        ),
+        stages=_stage_specs(steps=30),
+        sweep_file=SWEEPS / "accuracy_vs_cost.yaml",
+        renders=(
+            RenderSpec(_case("dense_blob"), "cpp", times=(0.0, 0.25, 0.5, 1.0)),
+            RenderSpec(_case("dam_break_2d"), "cpp", (), (0.0, 0.1, 0.2, 0.3)),
+        ) + PYTHON_RENDERS,
+    )
+
+
+PROFILES = {"quick": quick, "full": full}

@@ -1,0 +1,295 @@
+"""`flipbench report`: timing statistics, the Pareto front, the document writer and a tiny report end to end.
+
+The end-to-end tests run the NumPy solver on tiny variants of the real cases
+(--set overrides), so they take seconds; the full `--quick` report is the
+slow tier (tox -e report runs it too).
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from flipbench import render, timing
+from flipbench.report import pareto, stages, threshold
+from flipbench.report.build import build_report
+from flipbench.report.document import Report
+from flipbench.report.profiles import Profile, RenderSpec
+from flipbench.report.stages import StageSpec
+from flipbench.report.threshold import ThresholdSpec
+from flipbench.solver_api import make_solver
+from flipbench.sweep import load_sweep, run_points
+
+ROOT = Path(__file__).resolve().parents[1]
+BLOB, DAM, TG = (str(ROOT / "cases" / n) for n in ("dense_blob", "dam_break_2d", "taylor_green_box"))
+#: dense_blob on 5^3 cells (~1,000 particles) and dam_break_2d on 40x40x1 (~1,600): seconds, not minutes.
+TINY_BLOB = ("domain.refine=0.2", "time.end=0.02", "time.output_every=0.01")
+TINY_DAM = ("domain.refine=0.25", "time.end=0.02")
+
+
+# --------------------------------------------------------------------------- statistics
+
+
+def test_median_interval_reaches_95_percent_from_six_samples():
+    interval = timing.median_interval([5.0, 1.0, 4.0, 2.0, 6.0, 3.0])
+    assert interval.median == 3.5
+    assert (interval.low, interval.high) == (1.0, 6.0)
+    assert interval.coverage == pytest.approx(1 - 2 / 64)
+
+
+def test_median_interval_narrows_with_more_samples_and_keeps_coverage():
+    rng = np.random.default_rng(3)
+    samples = rng.lognormal(size=200)
+    interval = timing.median_interval(samples)
+    assert interval.coverage >= 0.95
+    assert interval.low < np.median(samples) < interval.high
+    # Distribution-free: the ranks are those of the binomial(200, 1/2) 95 % interval (86th and 115th).
+    ordered = np.sort(samples)
+    assert interval.low == ordered[85] and interval.high == ordered[114]
+
+
+def test_median_interval_of_few_samples_reports_its_lower_coverage():
+    interval = timing.median_interval([2.0, 1.0, 3.0])
+    assert (interval.low, interval.high) == (1.0, 3.0)
+    assert interval.coverage == pytest.approx(0.75)
+
+
+def test_ratio_interval_covers_the_true_ratio_in_most_experiments():
+    rng = np.random.default_rng(1)
+    hits, widths = 0, []
+    for _ in range(200):
+        slow = 10.0 * (1 + 0.02 * rng.standard_normal(12))
+        fast = 8.0 * (1 + 0.02 * rng.standard_normal(12))
+        ratio = timing.ratio_interval(fast, slow)
+        hits += ratio.low <= 0.8 <= ratio.high
+        widths.append(ratio.high - ratio.low)
+    # Percentile bootstrap of medians from 12 samples undercovers a little; 95 % nominal.
+    assert hits / 200 >= 0.88 and np.median(widths) < 0.05
+
+
+def test_speedup_is_one_minus_the_time_ratio_with_swapped_bounds():
+    ratio = timing.ratio_interval([8.0, 8.1, 7.9, 8.0], [10.0, 10.1, 9.9, 10.0])
+    saved = timing.speedup(ratio)
+    assert saved.median == pytest.approx(0.2)
+    assert saved.low == pytest.approx(1 - ratio.high) and saved.high == pytest.approx(1 - ratio.low)
+
+
+def test_interleaved_order_puts_every_variant_in_every_position():
+    variants = ["off", "always", "adaptive", "local"]
+    orders = [timing.interleaved_order(variants, r) for r in range(4)]
+    for position in range(4):
+        assert sorted(o[position] for o in orders) == sorted(variants)
+
+
+# --------------------------------------------------------------------------- Pareto
+
+
+def test_pareto_front_keeps_exactly_the_undominated_points():
+    cost = np.array([1.0, 2.0, 3.0, 2.5, 4.0, np.nan])
+    error = np.array([0.5, 0.3, 0.1, 0.4, 0.1, 0.0])
+    assert pareto_mask_list(cost, error) == [True, True, True, False, False, False]
+
+
+def pareto_mask_list(cost, error):
+    return pareto.pareto_mask(cost, error).tolist()
+
+
+def _record(labels, cost, error):
+    return {"point": {"study": "s", "solver": "cpp", "labels": labels, "overrides": []},
+            "result": {"wall_s_per_sim_s": cost, "err_taylor_green_energy": error,
+                       "ms_per_step_median": cost, "volume_drift_abs_max": 0.0}}
+
+
+def test_paragraph_reads_the_numbers_against_the_baseline():
+    records = [_record([["transfer.scheme", "flip"]], 10.0, 0.02),
+               _record([["transfer.scheme", "apic"]], 12.0, 0.01),
+               _record([["transfer.scheme", "pic"]], 9.0, 0.2)]
+    (study,) = pareto.studies_from_records(records)
+    text = pareto.paragraph(study)
+    assert "transfer.scheme=apic instead of flip costs 20 % more" in text
+    assert "cuts the error from 0.02 to 0.01" in text
+    assert "transfer.scheme=pic instead of flip costs 10 % less" in text
+    assert "3 of 3 points are on the front" in text
+
+
+# --------------------------------------------------------------------------- document
+
+
+def test_document_writes_a_csv_per_table_and_embeds_its_images(tmp_path):
+    import matplotlib.pyplot as plt
+
+    report = Report(tmp_path, "t")
+    report.table("numbers", "Numbers", [{"a": 1, "b": float("nan")}, {"a": 2, "b": 0.5}])
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    report.figure(fig, "line", "a line")
+    report.write()
+    assert pd.read_csv(tmp_path / "numbers.csv")["a"].tolist() == [1, 2]
+    page = (tmp_path / "index.html").read_text()
+    (data,) = re.findall(r'src="data:image/png;base64,([^"]+)"', page)
+    assert base64.b64decode(data) == (tmp_path / "line.png").read_bytes()
+    markdown = (tmp_path / "report.md").read_text()
+    assert "| 1 | – |" in markdown and "(numbers.csv)" in markdown and "![a line](line.png)" in markdown
+
+
+# --------------------------------------------------------------------------- sections on the NumPy solver
+
+
+class RecordingFactory:
+    """make_solver, remembering the density-correction mode of each solver built, in order."""
+
+    def __init__(self):
+        self.built = []
+
+    def __call__(self, name, case, particles, threads=None):
+        dc = case.density_correction
+        self.built.append(dc.mode if dc.scope == "global" or dc.mode == "off" else f"{dc.mode} local")
+        return make_solver(name, case, particles, threads=threads)
+
+
+def test_threshold_modes_are_interleaved_and_trigger_as_their_mode_says():
+    factory = RecordingFactory()
+    result = threshold.run_threshold(ThresholdSpec(BLOB, "python", TINY_BLOB, repeats=2), factory)
+    modes = list(threshold.MODES)
+    assert factory.built == modes + modes[1:] + modes[:1]  # rotated by one in the second repeat
+    rows = {r["mode"]: r for r in threshold.cost_rows(result)}
+    assert rows["off"]["dc_share"] == 0.0 and rows["always"]["dc_share"] == 1.0
+    assert rows["adaptive"]["dc_share"] > 0  # the blob starts 4.4x over rest density
+    assert math.isnan(rows["off"]["speedup_vs_always"]) and rows["adaptive"]["runs"] == 2
+    accuracy = {r["mode"]: r for r in threshold.accuracy_rows(result)}
+    assert accuracy["always"]["rho_max"] < accuracy["off"]["rho_max"]  # the correction pushes cells apart
+
+
+def test_stage_absent_exactly_when_its_effect_is_not_listed():
+    results = [stages.run_stages(StageSpec(case, "python", overrides, steps=3, warmup=1))
+               for case, overrides in ((DAM, TINY_DAM), (TG, ("time.end=0.1",)))]
+    dam, tg = results
+    assert "density_correction" not in dam.medians_ms and "forces" in dam.medians_ms
+    assert "forces" not in tg.medians_ms and "viscosity" in tg.medians_ms
+    assert all(r.absent_matches_effects for r in results)
+
+
+def test_sweep_points_on_a_local_dask_cluster_match_the_local_run(tmp_path):
+    distributed = pytest.importorskip("distributed", reason="dask[distributed] (the dist extra) is needed")
+    sweep = _tiny_sweep(tmp_path)
+    points = sweep.points[:2]
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        remote = run_points(points, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False)
+    local = run_points(points, tmp_path / "local", workers=1, progress=False)
+    for a, b in zip(remote.records, local.records):
+        assert a["key"] == b["key"]
+        assert a["result"]["err_martin_moyce_1952_front"] == b["result"]["err_martin_moyce_1952_front"]
+        assert a["result"]["steps"] == b["result"]["steps"] > 0
+
+
+def _tiny_sweep(tmp_path: Path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(f"""sweep: 1
+name: tiny
+studies:
+  - name: dam_break_2d
+    case: {DAM}
+    solvers: [python]
+    set: [domain.refine=0.25, time.end=0.06]
+    design: star
+    axes:
+      transfer.scheme: [flip, pic, apic]
+""")
+    return load_sweep(path)
+
+
+def _tiny_profile(tmp_path: Path) -> Profile:
+    _tiny_sweep(tmp_path)
+    return Profile(
+        name="test",
+        threshold=(ThresholdSpec(BLOB, "python", TINY_BLOB, "5^3 cells", repeats=2),
+                   ThresholdSpec(DAM, "python", TINY_DAM, "40x40x1 cells", repeats=2)),
+        stages=(StageSpec(BLOB, "python", TINY_BLOB, steps=2, warmup=0),
+                StageSpec(DAM, "python", TINY_DAM, steps=2, warmup=0)),
+        sweep_file=tmp_path / "tiny.yaml",
+        renders=(RenderSpec(DAM, "python", TINY_DAM, (0.0, 0.02)),),
+    )
+
+
+@pytest.fixture(scope="module")
+def tiny_report(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("report")
+    code = build_report(tmp / "out", _tiny_profile(tmp), log=lambda _: None)
+    return code, tmp / "out"
+
+
+def test_tiny_report_writes_markdown_html_and_a_csv_for_every_table(tiny_report):
+    code, out = tiny_report
+    assert code == 0, (out / "error-1.txt").read_text() if (out / "error-1.txt").exists() else ""
+    markdown = (out / "report.md").read_text()
+    tables = re.findall(r"\(\[([\w\-]+)\.csv\]\(\1\.csv\)\)", markdown)
+    assert {"threshold", "threshold_accuracy", "threshold_speedup", "stages", "accuracy_points",
+            "machine", "cases_used", "libraries"} <= set(tables)
+    for name in tables:
+        assert len(pd.read_csv(out / f"{name}.csv")) > 0, name
+    for image in re.findall(r"!\[[^\]]*\]\(([\w\-]+\.png)\)", markdown):
+        assert (out / image).stat().st_size > 1000, image
+    page = (out / "index.html").read_text()
+    assert "<img src=\"data:image/png;base64," in page and 'src="http' not in page
+
+
+def test_tiny_report_records_commit_machine_and_case_hashes(tiny_report):
+    _, out = tiny_report
+    machine = pd.read_csv(out / "machine.csv").set_index("item")["value"]
+    assert re.fullmatch(r"[0-9a-f]{40}", machine["git commit"])
+    assert machine["CPU"] and "threads used" in machine
+    cases = pd.read_csv(out / "cases_used.csv")
+    assert cases["files"].str.contains("case.yaml sha256:").all() and (cases["seed"] == 1).all()
+
+
+def test_tiny_report_renders_or_says_why_not(tiny_report):
+    _, out = tiny_report
+    markdown = (out / "report.md").read_text()
+    if render.unavailable_reason() is None:
+        assert len(list(out.glob("render_dam_break_2d_*.png"))) == 2
+    else:
+        assert "Renders skipped:" in markdown
+
+
+def test_report_notes_skipped_renders_when_rendering_is_unavailable(tmp_path, monkeypatch):
+    monkeypatch.setattr(render, "unavailable_reason", lambda: "no EGL display here")
+    profile = _tiny_profile(tmp_path)
+    profile = Profile("test", (), (), profile.sweep_file, profile.renders)
+    assert build_report(tmp_path / "out", profile, log=lambda _: None) == 0
+    assert "Renders skipped: no EGL display here." in (tmp_path / "out" / "report.md").read_text()
+    assert not list((tmp_path / "out").glob("render_*.png"))
+
+
+def test_second_report_reuses_the_cached_sweep(tiny_report, tmp_path):
+    _, out = tiny_report
+    text = (out / "report.md").read_text()
+    assert "3 points: 3 run now, 0 from the cache" in text
+    shutil.copytree(out / "sweep", tmp_path / "again" / "sweep")
+    profile = _tiny_profile(tmp_path)
+    again = Profile("test", (), (), profile.sweep_file, ())
+    assert build_report(tmp_path / "again", again, log=lambda _: None) == 0
+    assert "3 points: 0 run now, 3 from the cache" in (tmp_path / "again" / "report.md").read_text()
+
+
+def test_report_command_rejects_an_unknown_flag_with_exit_2():
+    done = subprocess.run([sys.executable, "-m", "flipbench.cli", "report", "--fast"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+
+
+@pytest.mark.slow
+def test_quick_report_from_the_command_line(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "flipbench.cli", "report", "--quick", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert (tmp_path / "index.html").exists() and (tmp_path / "threshold.csv").exists()
