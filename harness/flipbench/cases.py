@@ -45,8 +45,17 @@ class CaseIssue:
     message: str
 
     def __str__(self) -> str:
-        dotted = ".".join(str(p) for p in self.path) or "<case>"
-        return f"{self.mark}: {dotted}: {self.message}"
+        dotted = ".".join(_path_part(p) for p in self.path) or "<case>"
+        message = " ".join(self.message.split())  # always one line
+        return f"{self.mark}: {dotted}: {message}"
+
+
+def _path_part(part: Any) -> str:
+    """A field name as printed; odd keys are quoted so the path stays one token."""
+    text = str(part)
+    if re.fullmatch(r"[A-Za-z0-9_\-]+", text):
+        return text
+    return json.dumps(text).replace(" ", "\\u0020")
 
 
 class CaseError(Exception):
@@ -107,12 +116,21 @@ def _parse_yaml(text: str, file: str) -> tuple[Any, dict[Path_, Mark]]:
         where = Mark(file, mark.line + 1, mark.column + 1) if mark else Mark(file, 1, 1)
         problem = (exc.problem or str(exc)).strip()
         raise CaseError([CaseIssue(where, (), f"YAML syntax error: {problem}")]) from None
+    except yaml.reader.ReaderError as exc:  # e.g. a NUL byte: reports a character offset
+        line = text.count("\n", 0, exc.position) + 1
+        col = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+        raise CaseError([CaseIssue(Mark(file, line, col), (), f"YAML syntax error: {exc.reason}")]) from None
+    except RecursionError:
+        raise CaseError([CaseIssue(Mark(file, 1, 1), (), "YAML nesting is too deep")]) from None
     if node is None:
         raise CaseError([CaseIssue(Mark(file, 1, 1), (), "the file is empty (expected a mapping)")])
     marks: dict[Path_, Mark] = {}
     constructor = _Loader("")
     issues: list[CaseIssue] = []
-    data = _convert(node, (), file, marks, constructor, issues)
+    try:
+        data = _convert(node, (), file, marks, constructor, issues)
+    except RecursionError:
+        raise CaseError([CaseIssue(Mark(file, 1, 1), (), "YAML nesting is too deep")]) from None
     if issues:
         raise CaseError(issues)
     return data, marks

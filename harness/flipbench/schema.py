@@ -30,7 +30,8 @@ ReferenceName = Literal[
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
-PositiveVec3 = tuple[PositiveFloat, PositiveFloat, PositiveFloat]
+Length = Annotated[float, Field(ge=1e-4, le=1e4, allow_inf_nan=False)]  # 0.1 mm .. 10 km
+DomainSize = tuple[Length, Length, Length]
 
 
 class Strict(BaseModel):
@@ -40,7 +41,7 @@ class Strict(BaseModel):
 
 
 class Domain(Strict):
-    size: PositiveVec3 = Field(description="Box extent along x, y, z [m]; the origin is at 0.")
+    size: DomainSize = Field(description="Box extent along x, y, z [m], 1e-4 to 1e4; the origin is at 0.")
     cells: tuple[
         Annotated[int, Field(ge=1, le=4096)],
         Annotated[int, Field(ge=1, le=4096)],
