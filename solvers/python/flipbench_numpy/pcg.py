@@ -143,33 +143,43 @@ class SolveResult:
     residual: float  # ||b - A x|| / ||b|| from the final iterate
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """a . b without BLAS: OpenBLAS threads its ddot above 10k entries, which on a
+    shared 2-core machine made one dot take milliseconds instead of microseconds."""
+    return float(np.einsum("i,i->", a, b))
+
+
+def _norm(a: np.ndarray) -> float:
+    return float(np.sqrt(_dot(a, a)))
+
+
 def pcg(csr, b: np.ndarray, precondition, tolerance: float, max_iterations: int) -> SolveResult:
     """Conjugate gradient with the stopping rule of docs/method.md stage 5."""
     x = np.zeros_like(b)
-    b_norm = float(np.linalg.norm(b))
+    b_norm = _norm(b)
     if b_norm == 0.0:
         return SolveResult(x, 0, 0.0)
     r = b.copy()
     z = precondition(r)
     p = z.copy()
-    rz = float(r @ z)
+    rz = _dot(r, z)
     iterations = 0
     while iterations < max_iterations:
         ap = csr @ p
-        curvature = float(p @ ap)
+        curvature = _dot(p, ap)
         if not curvature > 0.0:  # breakdown: p = 0 or a singular direction
             break
         alpha = rz / curvature
         x += alpha * p
         r -= alpha * ap
         iterations += 1
-        if np.linalg.norm(r) <= tolerance * b_norm:
+        if _norm(r) <= tolerance * b_norm:
             break
         z = precondition(r)
-        rz_new = float(r @ z)
+        rz_new = _dot(r, z)
         p = z + (rz_new / rz) * p
         rz = rz_new
-    residual = float(np.linalg.norm(b - csr @ x)) / b_norm
+    residual = _norm(b - csr @ x) / b_norm
     return SolveResult(x, iterations, residual)
 
 

@@ -16,6 +16,7 @@ from flipbench.solver_api import StepStats
 
 from . import advection, density, extrapolation, pressure, transfer, viscosity
 from .grid import Grid
+from .memory import keep_freed_memory
 from .poisson import PoissonSolver
 from .timestep import StepSize, choose_step
 
@@ -50,6 +51,7 @@ class NumpySolver:
     precision = "float64"
 
     def __init__(self, case, particles, threads: int | None = None):
+        keep_freed_memory()  # big temporaries reuse the heap instead of page-faulting (memory.py)
         self.case = case
         self.grid = Grid(case)
         self._poisson = PoissonSolver(self.grid)  # allocates nothing until a solve runs
