@@ -269,6 +269,12 @@ def test_judge_fails_on_rms_on_max_and_on_no_points(dam_case):
     assert judge("martin_moyce_1952_front", empty, ReferenceCheck(rms_max=1.0)).passed is False
 
 
+def test_reference_that_does_not_apply_is_not_evaluated_rather_than_passed():
+    case = load_case(ROOT / "cases" / "dam_break_obstacle").case
+    rows = evaluate_reference("martin_moyce_1952_front", case, dam_run(lambda T: 1 + T))
+    assert judge("martin_moyce_1952_front", rows, ReferenceCheck(rms_max=1.0)).passed is None
+
+
 def test_reference_checks_read_a_run_folder(dam_case, tmp_path):
     case = dam_case.model_copy(update={"checks": dam_case.checks.model_copy(update={"references": {
         "martin_moyce_1952_front": ReferenceCheck(rms_max=0.15),

@@ -40,7 +40,8 @@ class Validation:
 
     @property
     def passed(self) -> bool:
-        return all(r.passed is True for r in self.results)
+        """No reference check failed (not-evaluated ones are printed, as in checks.all_passed)."""
+        return checks.all_passed(self.results)
 
 
 def reference_results(case: Case, metrics: pd.DataFrame, folder: Path | None) -> list[checks.CheckResult]:

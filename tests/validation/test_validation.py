@@ -31,7 +31,8 @@ def _cases():
         for solver in case.solvers:
             for name, spec in case.checks.references.items():
                 limit = f"rms<={spec.rms_max:g}" + ("" if spec.max_max is None else f",max<={spec.max_max:g}")
-                params.append(pytest.param(tier, solver, name, spec,
+                marks = [pytest.mark.xfail(strict=True, raises=AssertionError, reason=tier.why)] if name in tier.exceeds else []
+                params.append(pytest.param(tier, solver, name, spec, marks=marks,
                                            id=f"{tier.case}-{tier.variant}-{solver}-{name}-{limit}"))
             for name in STILLNESS_CHECKS:
                 limit = getattr(case.checks, name)

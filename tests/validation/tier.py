@@ -31,6 +31,10 @@ class TierRun:
     case: str
     variant: str  # label in the test id
     overrides: tuple[str, ...] = ()
+    #: References this variant is known to miss the case tolerance on, and the measured why:
+    #: the test then asserts that it does miss (strict xfail), so an improvement is noticed too.
+    exceeds: tuple[str, ...] = ()
+    why: str = ""
 
     def load(self) -> LoadedCase:
         return load_case(ROOT / "cases" / self.case, list(COMMON + self.overrides))
@@ -40,7 +44,12 @@ TIER_RUNS = (
     # 80 x 80 x 2 cells (h = 7.3 mm, 12,800 particles) instead of 160 x 160 x 4: ~20 s in NumPy.
     TierRun("dam_break_2d", "h7.3mm", ("domain.cells=[80,80,2]",)),
     TierRun("dam_break_lobovsky", "default"),
-    TierRun("taylor_green_box", "pic", ("transfer.scheme=pic",)),
+    # The case's tolerance is for its own transfer (flip); PIC's grid averaging dissipates
+    # far more (E/E0 = 0.25 instead of 0.92 at t = 2 s on 32^2 cells, RMS error 0.46).
+    TierRun("taylor_green_box", "pic", ("transfer.scheme=pic",),
+            exceeds=("taylor_green_energy", "jaxcfd_taylor_green_energy"),
+            why="PIC dissipates: measured E/E0 RMS error 0.46 (NumPy and C++) against the flip "
+                "tolerance of the case file"),
     TierRun("taylor_green_box", "flip", ("transfer.scheme=flip",)),
     TierRun("taylor_green_box", "apic", ("transfer.scheme=apic",)),
     TierRun("hydrostatic_tank", "default"),
@@ -60,7 +69,8 @@ class RunCache:
                 pytest.skip(f"solver {solver} unavailable: {problem}")
             out = self.root / tier.variant
             result = runner.run_case(tier.load(), solver, out, overwrite=True)
-            assert result.status == "completed", f"{tier.case}/{solver} {result.status}: {result.error}"
+            if result.status != "completed":  # not an AssertionError: an xfail must never absorb it
+                raise RuntimeError(f"{tier.case}/{solver} {result.status}: {result.error}")
             self.folders[key] = result.folder
         return self.folders[key]
 

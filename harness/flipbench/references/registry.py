@@ -66,11 +66,15 @@ def evaluate_references(case: Case, metrics: pd.DataFrame, folder: Path | None =
 
 
 def judge(name: str, rows: list[ErrorRow], spec: ReferenceCheck) -> checks.CheckResult:
-    """Pass if every checked row has points, rms <= rms_max and (if given) max <= max_max."""
+    """Pass if every checked row has points, rms <= rms_max and (if given) max <= max_max.
+
+    A reference that does not apply to the case (e.g. Martin & Moyce tolerances inherited through
+    `base:` by a variant with an obstacle) is reported as not evaluated (passed = None).
+    """
     checked = [r for r in rows if r.checked]
     label = f"reference:{name}"
     if not checked:
-        return checks.CheckResult(label, False, None, spec.rms_max, "the reference does not apply to this case")
+        return checks.CheckResult(label, None, None, spec.rms_max, "does not apply to this case")
     failures, worst_rms = [], -math.inf
     for row in checked:
         ok_rms = row.points > 0 and math.isfinite(row.rms) and row.rms <= spec.rms_max
