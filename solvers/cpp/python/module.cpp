@@ -1,6 +1,257 @@
+// flipbench._core: the C++ solver for Python. Built from a plain config dict
+// (harness/flipbench/cpp_solver.py makes it from a validated case) and the
+// harness's (N, 3) float32 particles; views are zero-copy and read-only.
 #include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+
+#include <string>
+#include <vector>
+
+#include "flipcore/solver.hpp"
 #include "flipcore/version.hpp"
+
 namespace nb = nanobind;
+using namespace flipcore;
+
+namespace {
+
+[[noreturn]] void value_error(const std::string& message) { throw nb::value_error(message.c_str()); }
+
+nb::object item(const nb::dict& d, const char* key, const std::string& where) {
+  if (!d.contains(key)) value_error("config is missing '" + where + key + "'");
+  return d[key];
+}
+
+template <typename T>
+T get(const nb::dict& d, const char* key, const std::string& where = "") {
+  nb::object value = item(d, key, where);
+  T out;
+  if (!nb::try_cast<T>(value, out)) value_error("config key '" + where + key + "' has the wrong type");
+  return out;
+}
+
+nb::dict get_dict(const nb::dict& d, const char* key) { return get<nb::dict>(d, key); }
+
+Vec3d get_vec3(const nb::dict& d, const char* key, const std::string& where = "") {
+  std::vector<double> v = get<std::vector<double>>(d, key, where);
+  if (v.size() != 3) value_error("config key '" + where + key + "' needs 3 numbers");
+  return {v[0], v[1], v[2]};
+}
+
+SolveSettings get_solve(const nb::dict& d, const std::string& where) {
+  SolveSettings s;
+  s.tolerance = get<double>(d, "tolerance", where);
+  s.max_iterations = get<int>(d, "max_iterations", where);
+  s.preconditioner = parse_preconditioner(get<std::string>(d, "preconditioner", where));
+  return s;
+}
+
+Config config_from_dict(const nb::dict& d) {
+  Config c;
+  std::vector<int> cells = get<std::vector<int>>(d, "cells");
+  if (cells.size() != 3) value_error("config key 'cells' needs 3 integers");
+  c.cells = {cells[0], cells[1], cells[2]};
+  c.h = get<double>(d, "h");
+  for (const nb::handle box : get<nb::list>(d, "obstacles")) {
+    nb::dict b;
+    if (!nb::try_cast<nb::dict>(box, b)) value_error("every obstacle must be a dict with 'min' and 'max'");
+    c.obstacles.push_back({get_vec3(b, "min", "obstacles[]."), get_vec3(b, "max", "obstacles[].")});
+  }
+  c.particles_per_cell = get<int>(d, "particles_per_cell");
+  c.gravity = get_vec3(d, "gravity");
+  c.density = get<double>(d, "density");
+  c.viscosity = get<double>(d, "viscosity");
+  c.gravity_on = c.pressure_on = c.density_correction_on = c.viscosity_on = false;
+  for (const std::string& effect : get<std::vector<std::string>>(d, "effects")) {
+    if (effect == "gravity") c.gravity_on = true;
+    else if (effect == "pressure") c.pressure_on = true;
+    else if (effect == "density_correction") c.density_correction_on = true;
+    else if (effect == "viscosity") c.viscosity_on = true;
+    else value_error("unknown effect '" + effect + "' (allowed: gravity, pressure, density_correction, viscosity)");
+  }
+  c.transfer = parse_transfer(get<std::string>(d, "transfer"));
+  c.flip_ratio = get<double>(d, "flip_ratio");
+  c.advection = parse_advection(get<std::string>(d, "advection"));
+  const nb::dict dc = get_dict(d, "density_correction");
+  c.density_correction.mode = parse_density_mode(get<std::string>(dc, "mode", "density_correction."));
+  c.density_correction.alpha = get<double>(dc, "alpha", "density_correction.");
+  c.density_correction.beta = get<double>(dc, "beta", "density_correction.");
+  c.density_correction.scope = parse_density_scope(get<std::string>(dc, "scope", "density_correction."));
+  c.density_correction.margin = get<int>(dc, "margin", "density_correction.");
+  c.density_correction.solve = get_solve(dc, "density_correction.");
+  c.pressure = get_solve(get_dict(d, "pressure"), "pressure.");
+  const nb::dict visc = get_dict(d, "viscosity_solver");
+  c.viscosity_solve = get_solve(visc, "viscosity_solver.");
+  c.viscosity_method = parse_viscosity_method(get<std::string>(visc, "method", "viscosity_solver."));
+  const nb::dict time = get_dict(d, "time");
+  c.time_end = get<double>(time, "end", "time.");
+  c.cfl = get<double>(time, "cfl", "time.");
+  c.dt_max = get<double>(time, "dt_max", "time.");
+  c.dt_min = get<double>(time, "dt_min", "time.");
+  c.output_every = get<double>(time, "output_every", "time.");
+  return c;
+}
+
+using AnyArray = nb::ndarray<nb::ro, nb::device::cpu>;
+
+// (N, 3) float32 of any strides -> N rows of x, y, z.
+std::vector<float> particle_rows(nb::handle object, const char* name) {
+  AnyArray a;
+  if (!nb::try_cast<AnyArray>(object, a)) value_error(std::string(name) + " must be a NumPy array");
+  if (a.dtype() != nb::dtype<float>())
+    value_error(std::string(name) + " must have dtype float32");
+  if (a.ndim() != 2 || a.shape(1) != 3)
+    value_error(std::string(name) + " must have shape (N, 3)");
+  const std::size_t n = a.shape(0);
+  const float* data = static_cast<const float*>(a.data());
+  std::vector<float> rows(3 * n);
+  for (std::size_t q = 0; q < n; ++q)
+    for (int c = 0; c < 3; ++c) rows[3 * q + c] = data[q * a.stride(0) + c * a.stride(1)];
+  return rows;
+}
+
+nb::dict stats_dict(const StepStats& s) {
+  nb::dict d, stages;
+  for (int n = 0; n < kStageCount; ++n)
+    if (s.stage_ran[n]) stages[stage_name(static_cast<Stage>(n))] = s.stage_ns[n];
+  d["step"] = s.step;
+  d["time"] = s.time;
+  d["dt"] = s.dt;
+  d["stage_ns"] = stages;
+  d["total_ns"] = s.total_ns;
+  d["pressure_iterations"] = s.pressure_iterations;
+  d["pressure_residual"] = s.pressure_residual;
+  d["dc_triggered"] = s.dc_triggered;
+  d["dc_cells_over"] = s.dc_cells_over;
+  d["dc_solve_cells"] = s.dc_solve_cells;
+  d["dc_iterations"] = s.dc_iterations;
+  d["dc_residual"] = s.dc_residual;
+  d["viscosity_iterations"] = s.viscosity_iterations;
+  d["max_speed"] = s.max_speed;
+  d["cfl_dt"] = s.cfl_dt;
+  return d;
+}
+
+template <typename T>
+using View = nb::ndarray<nb::numpy, const T>;
+
+template <typename T>
+View<T> view(const Solver& self, const T* data, std::vector<std::size_t> shape, std::vector<std::int64_t> strides) {
+  static const T empty{};
+  return View<T>(data ? data : &empty, shape.size(), shape.data(), nb::find(&self), strides.data());
+}
+
+template <typename T>
+View<T> grid_view(const Solver& self, const Field<T>& f) {
+  const Dims& d = f.dims;
+  return view<T>(self, f.data.data(), {std::size_t(d.nx), std::size_t(d.ny), std::size_t(d.nz)},
+                 {1, std::int64_t(d.nx), std::int64_t(d.nx) * d.ny});
+}
+
+Stage stage_or_error(const std::string& name) {
+  const Stage stage = stage_from_name(name.c_str());
+  if (stage == Stage::count) value_error("unknown stage '" + name + "'");
+  return stage;
+}
+
+}  // namespace
+
 NB_MODULE(_core, m) {
+  m.doc() = "flipbench C++ reference solver (FLIP/PIC/APIC with implicit density projection)";
   m.def("version", &flipcore::version);
+  m.def("build_info", [] {
+    nb::dict d;
+    d["compiler"] = std::string("g++ ") + __VERSION__;
+    d["build_type"] = FLIPBENCH_BUILD_TYPE;
+    d["flags"] = FLIPBENCH_CXX_FLAGS;
+#ifdef _OPENMP
+    d["openmp"] = _OPENMP;
+#else
+    d["openmp"] = nb::none();
+#endif
+    return d;
+  });
+  nb::exception<UnstableStep>(m, "UnstableStepError", PyExc_RuntimeError);
+
+  nb::class_<Solver>(m, "Solver")
+      .def("__init__",
+           [](Solver* self, nb::dict config, nb::handle positions, nb::handle velocities, int threads) {
+             const Config c = config_from_dict(config);
+             const std::vector<float> x = particle_rows(positions, "positions");
+             const std::vector<float> v = particle_rows(velocities, "velocities");
+             if (x.size() != v.size()) value_error("positions and velocities must have the same number of rows");
+             if (threads < 1) value_error("threads must be at least 1");
+             nb::gil_scoped_release release;
+             new (self) Solver(c, x.data(), v.data(), x.size() / 3, threads);
+           },
+           nb::arg("config"), nb::arg("positions"), nb::arg("velocities"), nb::arg("threads") = 1)
+      .def("step",
+           [](Solver& s) {
+             StepStats stats;
+             {
+               nb::gil_scoped_release release;
+               stats = s.step();
+             }
+             return stats_dict(stats);
+           })
+      .def("advance_to",
+           [](Solver& s, double t) {
+             std::vector<StepStats> taken;
+             {
+               nb::gil_scoped_release release;
+               taken = s.advance_to(t);
+             }
+             nb::list out;
+             for (const StepStats& st : taken) out.append(stats_dict(st));
+             return out;
+           },
+           nb::arg("t"))
+      .def("run_stage",
+           [](Solver& s, const std::string& name) {
+             const Stage stage = stage_or_error(name);
+             nb::gil_scoped_release release;
+             return s.run_stage(stage);
+           },
+           nb::arg("name"), "Re-run one stage on the current state; returns its wall time in ns.")
+      .def("stage_enabled", [](const Solver& s, const std::string& name) { return s.stage_enabled(stage_or_error(name)); })
+      .def_prop_rw("threads", &Solver::threads,
+                   [](Solver& s, int t) {
+                     if (t < 1) value_error("threads must be at least 1");
+                     s.set_threads(t);
+                   })
+      .def_prop_ro("time", &Solver::time)
+      .def_prop_ro("steps", &Solver::steps)
+      .def_prop_ro("last_stats", [](const Solver& s) { return stats_dict(s.last_stats()); })
+      .def_prop_ro("memory_bytes",
+                   [](const Solver& s) {
+                     const MemoryUse m = s.memory();
+                     nb::dict d;
+                     d["particles"] = m.particle_bytes;
+                     d["grid"] = m.grid_bytes;
+                     return d;
+                   })
+      .def_prop_ro("particle_count", [](const Solver& s) { return s.state().particles.count; })
+      .def_prop_ro("positions",
+                   [](const Solver& s) {
+                     const Particles& p = s.state().particles;
+                     return view<float>(s, p.position.data(), {p.count, 3}, {1, std::int64_t(p.count)});
+                   })
+      .def_prop_ro("velocities",
+                   [](const Solver& s) {
+                     const Particles& p = s.state().particles;
+                     return view<float>(s, p.velocity.data(), {p.count, 3}, {1, std::int64_t(p.count)});
+                   })
+      .def_prop_ro("particle_ids",
+                   [](const Solver& s) {
+                     const Particles& p = s.state().particles;
+                     return view<std::uint32_t>(s, p.id.data(), {p.count}, {1});
+                   })
+      .def_prop_ro("density", [](const Solver& s) { return grid_view(s, s.state().density); })
+      .def_prop_ro("cell_type", [](const Solver& s) { return grid_view(s, s.state().cell_type); })
+      .def_prop_ro("pressure", [](const Solver& s) { return grid_view(s, s.state().pressure); })
+      .def_prop_ro("u", [](const Solver& s) { return grid_view(s, s.state().velocity[0]); })
+      .def_prop_ro("v", [](const Solver& s) { return grid_view(s, s.state().velocity[1]); })
+      .def_prop_ro("w", [](const Solver& s) { return grid_view(s, s.state().velocity[2]); });
 }

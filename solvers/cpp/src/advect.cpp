@@ -69,12 +69,17 @@ void advect_particles(State& s) {
   Particles& p = s.particles;
   const float dt = float(s.dt);
   const bool rk2 = s.config.advection == Advection::rk2;
+  const float* first_stage = s.grid_velocity_at_particle_valid ? s.grid_velocity_at_particle.data() : nullptr;
   parallel_for(p.count, s.threads, [&](std::size_t q) {
     float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
     float v[3] = {p.vel(0)[q], p.vel(1)[q], p.vel(2)[q]};
     if (rk2) {
       float v1[3], mid[3], v2[3];
-      sample_grid_velocity(s, x, v1);
+      if (first_stage) {
+        for (int a = 0; a < 3; ++a) v1[a] = first_stage[a * p.count + q];
+      } else {
+        sample_grid_velocity(s, x, v1);
+      }
       for (int a = 0; a < 3; ++a) mid[a] = x[a] + 0.5f * dt * v1[a];
       sample_grid_velocity(s, mid, v2);
       for (int a = 0; a < 3; ++a) x[a] += dt * v2[a];
@@ -88,6 +93,7 @@ void advect_particles(State& s) {
     }
   });
   s.sort.valid = false;
+  s.grid_velocity_at_particle_valid = false;
 }
 
 }  // namespace flipcore

@@ -11,8 +11,7 @@ void classify_cells(State& s) {
   const std::array<int, 3>& ax = sort.key_axes;
   const int n0 = s.cells.extent(ax[0]), n1 = s.cells.extent(ax[1]);
   const Dims d = s.cells;
-  parallel_for(std::size_t(d.nz), s.threads, [&](std::size_t kk) {
-    const int k = int(kk);
+  parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
         const int c[3] = {i, j, k};
@@ -27,8 +26,7 @@ void classify_cells(State& s) {
     const Dims f = face_dims(d, a);
     const std::ptrdiff_t below = d.stride(a);
     std::uint8_t* flags = s.face_flags[a].data.data();
-    parallel_for(std::size_t(f.nz), s.threads, [&](std::size_t kk) {
-      const int k = int(kk);
+    parallel_planes(f.nz, std::size_t(f.nx) * f.ny, s.threads, [&](int k) {
       for (int j = 0; j < f.ny; ++j)
         for (int i = 0; i < f.nx; ++i) {
           std::uint8_t& flag = flags[f.index(i, j, k)];

@@ -93,6 +93,7 @@ void correct_density(State& s) {
   subtract_cell_gradient(s, ws.x, -1.0, s.dc->displacement);
   displace_particles(s);
   s.sort.valid = false;
+  s.grid_velocity_at_particle_valid = false;
 }
 
 }  // namespace flipcore

@@ -21,8 +21,7 @@ void extrapolate_component(State& s, int a) {
     next.data = u.data;
     next.dims = d;
     next_valid = valid.data;
-    parallel_for(std::size_t(d.nz), s.threads, [&](std::size_t kk) {
-      const int k = int(kk);
+    parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
       for (int j = 0; j < d.ny; ++j)
         for (int i = 0; i < d.nx; ++i) {
           const std::size_t f = d.index(i, j, k);

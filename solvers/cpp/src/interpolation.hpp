@@ -19,12 +19,13 @@ inline AxisWeight axis_weight(float x_over_h, float offset, int nodes) {
   // integer conversion below is always defined.
   if (!(g >= -1.0f)) g = -1.0f;
   if (g > float(nodes)) g = float(nodes);
-  const float base = std::floor(g);
-  int i0 = static_cast<int>(base);
+  // floor(g) for g >= -1 by truncation: std::floor is a libm call without SSE4.1.
+  int i0 = static_cast<int>(g + 1.0f) - 1;
+  const float f = g - float(i0);
   int i1 = i0 + 1;
   i0 = i0 < 0 ? 0 : (i0 >= nodes ? nodes - 1 : i0);
   i1 = i1 < 0 ? 0 : (i1 >= nodes ? nodes - 1 : i1);
-  return {i0, i1, g - base};
+  return {i0, i1, f};
 }
 
 // Weights of one sample point against the cell centres and the faces of each axis.

@@ -9,11 +9,23 @@ namespace flipcore {
 
 constexpr std::size_t kReductionBlock = 4096;
 
+// Loops shorter than `min_parallel` run on the calling thread: a parallel region
+// costs a barrier, which is dear on a busy 2-core machine.
+constexpr std::size_t kMinParallelItems = 16384;
+
 template <typename Body>
-void parallel_for(std::size_t n, int threads, Body body) {
+void parallel_for(std::size_t n, int threads, Body body, std::size_t min_parallel = kMinParallelItems) {
   const long count = static_cast<long>(n);
-#pragma omp parallel for num_threads(threads) schedule(static) if (count > 2048 && threads > 1)
+  const bool parallel = threads > 1 && n >= min_parallel;
+#pragma omp parallel for num_threads(threads) schedule(static) if (parallel)
   for (long i = 0; i < count; ++i) body(static_cast<std::size_t>(i));
+}
+
+// Loops over the z planes of a grid with `plane_items` items per plane.
+template <typename Body>
+void parallel_planes(int planes, std::size_t plane_items, int threads, Body body) {
+  const std::size_t min_planes = std::max<std::size_t>(2, kMinParallelItems / std::max<std::size_t>(1, plane_items));
+  parallel_for(std::size_t(planes), threads, [&](std::size_t k) { body(int(k)); }, min_planes);
 }
 
 // Calls body(begin, end) on contiguous chunks, one per thread.

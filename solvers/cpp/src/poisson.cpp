@@ -10,37 +10,34 @@ namespace {
 
 constexpr double kMicTau = 0.97;     // docs/method.md
 constexpr double kMicSafety = 0.25;  // sigma: fall back to the plain diagonal below this
-
-std::ptrdiff_t offset(const Dims& d, int axis) { return d.stride(axis); }
+// Below this many unknowns the vector operations run on one thread: a CG
+// iteration has several barriers, which cost more than they save on small systems.
+constexpr std::size_t kParallelUnknowns = 65536;
 
 void multiply(const PoissonWorkspace& ws, const std::vector<double>& in, std::vector<double>& out, int threads) {
-  const Dims& d = ws.dims;
-  const std::ptrdiff_t st[3] = {offset(d, 0), offset(d, 1), offset(d, 2)};
+  const std::int32_t* nb = ws.neighbours.data();
   parallel_for(ws.cells.size(), threads, [&](std::size_t n) {
-    const std::size_t i = ws.cells[n];
-    const std::uint8_t c = ws.coupled[i];
-    double sum = ws.diagonal[i] * in[i];
-    for (int a = 0; a < 3; ++a) {
-      if (c & neighbour_bit(a, 0)) sum -= in[i - st[a]];
-      if (c & neighbour_bit(a, 1)) sum -= in[i + st[a]];
+    double sum = ws.diagonal[n] * in[n];
+    for (int k = 0; k < 6; ++k) {
+      const std::int32_t m = nb[6 * n + k];
+      if (m >= 0) sum -= in[std::size_t(m)];
     }
-    out[i] = sum;
+    out[n] = sum;
   });
 }
 
 void build_incomplete_cholesky(PoissonWorkspace& ws, double tau) {
-  const Dims& d = ws.dims;
-  const std::ptrdiff_t st[3] = {offset(d, 0), offset(d, 1), offset(d, 2)};
-  for (std::uint32_t i : ws.cells) {
+  const std::size_t count = ws.cells.size();
+  for (std::size_t i = 0; i < count; ++i) {
     double e = ws.diagonal[i];
     for (int a = 0; a < 3; ++a) {
-      if (!(ws.coupled[i] & neighbour_bit(a, 0))) continue;
-      const std::size_t n = i - st[a];
-      const double pn2 = ws.precon[n] * ws.precon[n];
-      int others = 0;  // couplings of n towards its other upper neighbours
+      const std::int32_t n = ws.neighbours[6 * i + 2 * a];
+      if (n < 0) continue;
+      const double pn2 = ws.precon[std::size_t(n)] * ws.precon[std::size_t(n)];
+      int others = 0;  // couplings of n towards its upper neighbours along the other axes
       for (int b = 0; b < 3; ++b)
-        if (b != a && (ws.coupled[n] & neighbour_bit(b, 1))) ++others;
-      e -= pn2 + tau * others * pn2;
+        if (b != a && ws.coupled(std::size_t(n), b, 1)) ++others;
+      e -= pn2 * (1.0 + tau * others);
     }
     if (e < kMicSafety * ws.diagonal[i]) e = ws.diagonal[i];
     ws.precon[i] = 1.0 / std::sqrt(e);
@@ -49,45 +46,36 @@ void build_incomplete_cholesky(PoissonWorkspace& ws, double tau) {
 
 // z = M^-1 r with M = (L D^-1/2)(L D^-1/2)^T; the two sweeps are sequential.
 void apply_incomplete_cholesky(PoissonWorkspace& ws) {
-  const Dims& d = ws.dims;
-  const std::ptrdiff_t st[3] = {offset(d, 0), offset(d, 1), offset(d, 2)};
-  std::vector<double>& q = ws.q;  // forward result (q is free between matvecs)
-  for (std::uint32_t i : ws.cells) {
+  const std::size_t count = ws.cells.size();
+  const std::int32_t* nb = ws.neighbours.data();
+  const double* precon = ws.precon.data();
+  double* q = ws.q.data();  // forward result (q is free between matvecs)
+  double* z = ws.z.data();
+  for (std::size_t i = 0; i < count; ++i) {
     double t = ws.r[i];
-    const std::uint8_t c = ws.coupled[i];
-    for (int a = 0; a < 3; ++a)
-      if (c & neighbour_bit(a, 0)) t += ws.precon[i - st[a]] * q[i - st[a]];
-    q[i] = t * ws.precon[i];
+    for (int a = 0; a < 3; ++a) {
+      const std::int32_t n = nb[6 * i + 2 * a];
+      if (n >= 0) t += precon[n] * q[n];
+    }
+    q[i] = t * precon[i];
   }
-  for (auto it = ws.cells.rbegin(); it != ws.cells.rend(); ++it) {
-    const std::uint32_t i = *it;
+  for (std::size_t i = count; i-- > 0;) {
     double t = q[i];
-    const std::uint8_t c = ws.coupled[i];
-    for (int a = 0; a < 3; ++a)
-      if (c & neighbour_bit(a, 1)) t += ws.precon[i] * ws.z[i + st[a]];
-    ws.z[i] = t * ws.precon[i];
+    for (int a = 0; a < 3; ++a) {
+      const std::int32_t n = nb[6 * i + 2 * a + 1];
+      if (n >= 0) t += precon[i] * z[n];
+    }
+    z[i] = t * precon[i];
   }
 }
 
-void precondition(PoissonWorkspace& ws, Preconditioner kind, int threads) {
-  if (kind == Preconditioner::none) {
-    parallel_for(ws.cells.size(), threads, [&](std::size_t n) { ws.z[ws.cells[n]] = ws.r[ws.cells[n]]; });
-    return;
-  }
-  apply_incomplete_cholesky(ws);
+void precondition(PoissonWorkspace& ws, Preconditioner kind) {
+  if (kind == Preconditioner::none) ws.z = ws.r;
+  else apply_incomplete_cholesky(ws);
 }
 
 double dot(const std::vector<double>& a, const std::vector<double>& b, int threads) {
   return deterministic_sum(a.size(), threads, [&](std::size_t i) { return a[i] * b[i]; });
-}
-
-double residual_norm(PoissonWorkspace& ws, int threads) {
-  multiply(ws, ws.x, ws.q, threads);
-  return std::sqrt(deterministic_sum(ws.cells.size(), threads, [&](std::size_t n) {
-    const std::size_t i = ws.cells[n];
-    const double e = ws.b[i] - ws.q[i];
-    return e * e;
-  }));
 }
 
 }  // namespace
@@ -98,64 +86,74 @@ void PoissonWorkspace::reset(const Dims& d, double diagonal_shift) {
   const std::size_t n = d.size();
   open.assign(n, 0);
   unknown.assign(n, 0);
-  coupled.assign(n, 0);
   b.assign(n, 0.0);
-  for (std::vector<double>* v : {&diagonal, &precon, &x, &r, &z, &s, &q}) v->assign(n, 0.0);
+  x.assign(n, 0.0);
   cells.clear();
 }
 
 void PoissonWorkspace::finalize(int threads) {
-  const std::ptrdiff_t st[3] = {offset(dims, 0), offset(dims, 1), offset(dims, 2)};
+  const std::ptrdiff_t st[3] = {dims.stride(0), dims.stride(1), dims.stride(2)};
+  compact.assign(unknown.size(), -1);
   for (std::size_t i = 0; i < unknown.size(); ++i)
-    if (unknown[i]) cells.push_back(std::uint32_t(i));
-  parallel_for(cells.size(), threads, [&](std::size_t n) {
+    if (unknown[i]) {
+      compact[i] = std::int32_t(cells.size());
+      cells.push_back(std::uint32_t(i));
+    }
+  const std::size_t m = cells.size();
+  neighbours.assign(6 * m, -1);
+  diagonal.assign(m, 0.0);
+  for (std::vector<double>* v : {&precon, &xc, &bc, &r, &z, &s, &q}) v->assign(m, 0.0);
+  parallel_for(m, threads, [&](std::size_t n) {
     const std::size_t i = cells[n];
-    std::uint8_t c = 0;
     int count = 0;
     for (int a = 0; a < 3; ++a)
       for (int up = 0; up < 2; ++up) {
-        const std::uint8_t bit = neighbour_bit(a, up);
-        if (!(open[i] & bit)) continue;
+        if (!(open[i] & neighbour_bit(a, up))) continue;
         ++count;
-        const std::size_t nb = up ? i + st[a] : i - st[a];
-        if (unknown[nb]) c |= bit;
+        neighbours[6 * n + 2 * a + up] = compact[up ? i + st[a] : i - st[a]];
       }
-    coupled[i] = c;
-    diagonal[i] = shift + count;
+    diagonal[n] = shift + count;
+    bc[n] = b[i];
   });
 }
 
 SolveResult solve_pcg(PoissonWorkspace& ws, const SolveSettings& settings, int threads) {
   SolveResult result;
+  const std::size_t m = ws.cells.size();
+  if (m < kParallelUnknowns) threads = 1;
+  std::fill(ws.xc.begin(), ws.xc.end(), 0.0);
   std::fill(ws.x.begin(), ws.x.end(), 0.0);
-  const double b_norm = std::sqrt(dot(ws.b, ws.b, threads));
-  if (ws.cells.empty() || b_norm == 0.0) return result;
+  const double b_norm = std::sqrt(dot(ws.bc, ws.bc, threads));
+  if (m == 0 || b_norm == 0.0) return result;
   if (settings.preconditioner != Preconditioner::none)
     build_incomplete_cholesky(ws, settings.preconditioner == Preconditioner::mic0 ? kMicTau : 0.0);
-  ws.r = ws.b;
-  precondition(ws, settings.preconditioner, threads);
+  ws.r = ws.bc;
+  precondition(ws, settings.preconditioner);
   ws.s = ws.z;
   double sigma = dot(ws.r, ws.z, threads);
   const double target = settings.tolerance * b_norm;
-  const std::size_t n = ws.x.size();
   for (int it = 1; it <= settings.max_iterations; ++it) {
     multiply(ws, ws.s, ws.q, threads);
     const double sq = dot(ws.s, ws.q, threads);
     if (!(sq > 0.0)) break;  // breakdown: the direction carries no energy
     const double alpha = sigma / sq;
-    parallel_for(n, threads, [&](std::size_t i) {
-      ws.x[i] += alpha * ws.s[i];
+    parallel_for(m, threads, [&](std::size_t i) {
+      ws.xc[i] += alpha * ws.s[i];
       ws.r[i] -= alpha * ws.q[i];
     });
     result.iterations = it;
     if (std::sqrt(dot(ws.r, ws.r, threads)) <= target) break;
-    precondition(ws, settings.preconditioner, threads);
+    precondition(ws, settings.preconditioner);
     const double sigma_new = dot(ws.r, ws.z, threads);
     const double beta = sigma_new / sigma;
     sigma = sigma_new;
-    parallel_for(n, threads, [&](std::size_t i) { ws.s[i] = ws.z[i] + beta * ws.s[i]; });
+    parallel_for(m, threads, [&](std::size_t i) { ws.s[i] = ws.z[i] + beta * ws.s[i]; });
   }
-  result.residual = residual_norm(ws, threads) / b_norm;
+  multiply(ws, ws.xc, ws.q, threads);
+  double r2 = 0.0;
+  for (std::size_t i = 0; i < m; ++i) r2 += (ws.bc[i] - ws.q[i]) * (ws.bc[i] - ws.q[i]);
+  result.residual = std::sqrt(r2) / b_norm;
+  for (std::size_t i = 0; i < m; ++i) ws.x[ws.cells[i]] = ws.xc[i];
   return result;
 }
 

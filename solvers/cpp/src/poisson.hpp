@@ -1,7 +1,9 @@
 #pragma once
 // A 7-point SPD system on a box of cells (pressure and density correction) or of
 // faces (implicit viscosity): (shift + open_i) x_i - sum_{coupled n} x_n = b_i,
-// solved by MIC(0)/IC(0)-preconditioned CG with float64 vectors.
+// solved by MIC(0)/IC(0)-preconditioned CG with float64 vectors. The caller
+// fills open/unknown/b on the box; the solve runs on a compact list of the
+// unknowns (ascending box index, so the MIC(0) sweeps keep their order).
 #include <cstdint>
 #include <vector>
 
@@ -16,16 +18,23 @@ constexpr std::uint8_t neighbour_bit(int axis, int upper) { return std::uint8_t(
 struct PoissonWorkspace {
   Dims dims;
   double shift = 0.0;
+  // On the box, filled by the caller.
   std::vector<std::uint8_t> open;     // neighbours that count on the diagonal
   std::vector<std::uint8_t> unknown;  // 1 where x is solved for
-  std::vector<std::uint8_t> coupled;  // open neighbours that are unknowns
-  std::vector<std::uint32_t> cells;   // unknown indices, ascending
-  std::vector<double> diagonal, precon, x, b, r, z, s, q;
+  std::vector<double> b;              // right-hand side
+  std::vector<double> x;              // solution on the box (0 off the unknowns)
+  // Compact, built by finalize().
+  std::vector<std::uint32_t> cells;       // box index of each unknown, ascending
+  std::vector<std::int32_t> compact;      // box index -> unknown index or -1
+  std::vector<std::int32_t> neighbours;   // 6 per unknown: coupled neighbour or -1
+  std::vector<double> diagonal, precon, xc, bc, r, z, s, q;
 
-  // Sizes the arrays for `d` and clears open/unknown/b; keeps capacity.
+  // Sizes the box arrays for `d` and clears them; keeps capacity.
   void reset(const Dims& d, double diagonal_shift);
-  // After open/unknown/b are filled: couplings, diagonal, the unknown list.
+  // After open/unknown/b are filled: the unknown list, couplings, diagonal.
   void finalize(int threads);
+  // Whether box neighbour `bit` of unknown n is coupled.
+  bool coupled(std::size_t n, int axis, int upper) const { return neighbours[6 * n + 2 * axis + upper] >= 0; }
 };
 
 struct SolveResult {

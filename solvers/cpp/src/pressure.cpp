@@ -24,8 +24,7 @@ void assemble_pressure(State& s, PoissonWorkspace& ws) {
   ws.reset(s.cells, 0.0);
   const double scale = -(s.config.density / s.dt) * s.h;  // h^2 * (-(rho0/dt) * outflow / h)
   const Dims d = s.cells;
-  parallel_for(std::size_t(d.nz), s.threads, [&](std::size_t kk) {
-    const int k = int(kk);
+  parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
         const std::size_t c = d.index(i, j, k);
@@ -67,8 +66,7 @@ void subtract_cell_gradient(State& s, const std::vector<double>& q, double facto
     const std::ptrdiff_t below = d.stride(a);
     const std::uint8_t* flags = s.face_flags[a].data.data();
     float* u = target[a].data.data();
-    parallel_for(std::size_t(f.nz), s.threads, [&](std::size_t kk) {
-      const int k = int(kk);
+    parallel_planes(f.nz, std::size_t(f.nx) * f.ny, s.threads, [&](int k) {
       for (int j = 0; j < f.ny; ++j)
         for (int i = 0; i < f.nx; ++i) {
           const std::size_t face = f.index(i, j, k);

@@ -8,6 +8,7 @@
 
 #include "flipcore/stages.hpp"
 #include "parallel.hpp"
+#include "poisson.hpp"
 
 namespace flipcore {
 namespace {
@@ -40,7 +41,37 @@ std::string seconds(double value) {
   return text;
 }
 
+template <typename T>
+std::size_t bytes(const std::vector<T>& v) {
+  return v.capacity() * sizeof(T);
+}
+
 }  // namespace
+
+MemoryUse memory_use(const State& s) {
+  MemoryUse m;
+  const Particles& p = s.particles;
+  m.particle_bytes = bytes(p.position) + bytes(p.velocity) + bytes(p.id) + bytes(p.affine) + bytes(s.sort.key) +
+                     bytes(s.sort.destination) + bytes(s.sort.scratch) + bytes(s.grid_velocity_at_particle);
+  std::size_t g = bytes(s.sort.bucket_start) + bytes(s.sort.histogram) + bytes(s.obstacle_cell.data) +
+                  bytes(s.cell_type.data) + bytes(s.particle_count.data) + bytes(s.weight_sum.data) +
+                  bytes(s.density.data) + bytes(s.pressure.data);
+  for (int a = 0; a < 3; ++a)
+    g += bytes(s.velocity[a].data) + bytes(s.velocity_old[a].data) + bytes(s.accumulator[a]) +
+         bytes(s.face_flags[a].data) + bytes(s.extrapolation_scratch[a].data) + bytes(s.face_valid[a].data);
+  if (s.dc) {
+    g += bytes(s.dc->solve_cell.data) + bytes(s.dc->triggered.data);
+    for (const Field<float>& f : s.dc->displacement) g += bytes(f.data);
+  }
+  if (s.poisson) {
+    const PoissonWorkspace& w = *s.poisson;
+    g += bytes(w.open) + bytes(w.unknown) + bytes(w.cells) + bytes(w.compact) + bytes(w.neighbours);
+    for (const std::vector<double>* v : {&w.x, &w.b, &w.diagonal, &w.precon, &w.xc, &w.bc, &w.r, &w.z, &w.s, &w.q})
+      g += bytes(*v);
+  }
+  m.grid_bytes = g;
+  return m;
+}
 
 StepSize choose_time_step(const State& s, double target_time) {
   const Config& c = s.config;

@@ -11,8 +11,10 @@ namespace flipcore {
 namespace {
 
 int cell_coordinate(float x, float inv_h, int n) {
-  const int c = static_cast<int>(std::floor(x * inv_h));
-  return c < 0 ? 0 : (c >= n ? n - 1 : c);
+  // Positions are finite and >= 0 (kept inside), so truncation is floor.
+  const float g = x * inv_h;
+  const int c = g > 0.0f ? static_cast<int>(g) : 0;
+  return c >= n ? n - 1 : c;
 }
 
 void compute_keys(State& s) {
@@ -69,7 +71,7 @@ void permute_blocks(T* data, std::size_t blocks, std::size_t n, const std::uint3
   for (std::size_t b = 0; b < blocks; ++b) {
     T* block = data + b * n;
     parallel_for(n, threads, [&](std::size_t q) { scratch[dest[q]] = block[q]; });
-    std::memcpy(block, scratch, n * sizeof(T));
+    if (n > 0) std::memcpy(block, scratch, n * sizeof(T));
   }
 }
 
@@ -89,6 +91,7 @@ void sort_particles_by_cell(State& s) {
   permute_blocks(p.position.data(), 3, n, dest, scratch, s.threads);
   permute_blocks(p.velocity.data(), 3, n, dest, scratch, s.threads);
   if (!p.affine.empty()) permute_blocks(p.affine.data(), 9, n, dest, scratch, s.threads);
+  s.grid_velocity_at_particle_valid = false;  // rows moved
   permute_blocks(p.id.data(), 1, n, dest, sort.key.data(), s.threads);
   sort.valid = true;
 }

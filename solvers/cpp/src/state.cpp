@@ -66,6 +66,7 @@ void load_particles(State& s, const float* positions, const float* velocities, s
     }
   }
   if (s.config.transfer == Transfer::apic) p.affine.assign(9 * n, 0.0f);
+  if (s.config.advection == Advection::rk2) s.grid_velocity_at_particle.assign(3 * n, 0.0f);
 }
 
 void configure_sort(State& s) {

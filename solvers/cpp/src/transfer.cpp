@@ -99,6 +99,7 @@ void grid_to_particles(State& s) {
   Particles& p = s.particles;
   const Transfer scheme = s.config.transfer;
   const float r = float(s.config.flip_ratio);
+  float* sampled = s.grid_velocity_at_particle.empty() ? nullptr : s.grid_velocity_at_particle.data();
   parallel_for(p.count, s.threads, [&](std::size_t q) {
     const float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
     const Stencil st = make_stencil(x, s.inv_h, s.cells);
@@ -106,6 +107,7 @@ void grid_to_particles(State& s) {
       const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
       const float* u = s.velocity[a].data.data();
       const float pic = gather(u, c);
+      if (sampled) sampled[a * p.count + q] = pic;
       float& v = p.vel(a)[q];
       if (scheme == Transfer::pic) {
         v = pic;
@@ -120,6 +122,7 @@ void grid_to_particles(State& s) {
       }
     }
   });
+  s.grid_velocity_at_particle_valid = sampled != nullptr;
 }
 
 void apply_gravity(State& s) {

@@ -14,8 +14,7 @@ void mark_unknown_faces(const State& s, int a, PoissonWorkspace& ws) {
   const Dims d = face_dims(s.cells, a);
   const std::uint8_t* flags = s.face_flags[a].data.data();
   for (std::size_t f = 0; f < d.size(); ++f) ws.unknown[f] = (flags[f] & kFaceFluidAdjacent) ? 1 : 0;
-  parallel_for(std::size_t(d.nz), s.threads, [&](std::size_t kk) {
-    const int k = int(kk);
+  parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
         const std::size_t f = d.index(i, j, k);
@@ -61,8 +60,8 @@ void diffuse_explicit(State& s, int a, double nu_dt_over_h2) {
       const std::size_t f = ws.cells[m];
       double lap = 0.0;
       for (int b = 0; b < 3; ++b) {
-        if (ws.coupled[f] & neighbour_bit(b, 0)) lap += double(u[f - d.stride(b)]) - u[f];
-        if (ws.coupled[f] & neighbour_bit(b, 1)) lap += double(u[f + d.stride(b)]) - u[f];
+        if (ws.coupled(m, b, 0)) lap += double(u[f - d.stride(b)]) - u[f];
+        if (ws.coupled(m, b, 1)) lap += double(u[f + d.stride(b)]) - u[f];
       }
       next[f] = float(u[f] + rate * lap);
     });

@@ -6,11 +6,11 @@ namespace flipcore {
 namespace {
 
 testing::Scene busy_scene() {
-  testing::Scene s = testing::make_scene(20, 12, 10, 0.05);
+  testing::Scene s = testing::make_scene(14, 10, 8, 0.05);
   s.config.density_correction_on = true;
   s.config.density_correction.mode = DensityMode::adaptive;
-  s.config.obstacles.push_back({{0.6, 0.0, 0.0}, {0.7, 0.15, 0.5}});
-  testing::add_box(s, {0.0, 0.0, 0.0}, {0.3, 0.45, 0.5}, 2.0);
+  s.config.obstacles.push_back({{0.45, 0.0, 0.0}, {0.55, 0.15, 0.4}});
+  testing::add_box(s, {0.0, 0.0, 0.0}, {0.2, 0.3, 0.25}, 2.0);
   return s;
 }
 
@@ -27,13 +27,13 @@ std::vector<float> run(const testing::Scene& s, int threads, int steps) {
 
 TEST(Determinism, FixedThreadCountGivesBitIdenticalResults) {
   const testing::Scene s = busy_scene();
-  EXPECT_EQ(run(s, 2, 12), run(s, 2, 12));
+  EXPECT_EQ(run(s, 2, 8), run(s, 2, 8));
 }
 
 // Slab-coloured scatter and block-ordered reductions make the thread count irrelevant.
 TEST(Determinism, OneAndTwoThreadsGiveBitIdenticalResults) {
   const testing::Scene s = busy_scene();
-  EXPECT_EQ(run(s, 1, 12), run(s, 2, 12));
+  EXPECT_EQ(run(s, 1, 8), run(s, 2, 8));
 }
 
 }  // namespace

@@ -17,6 +17,13 @@ class UnstableStep : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Bytes held by the solver's buffers (vector capacities), split by what they scale with.
+struct MemoryUse {
+  std::size_t particle_bytes = 0;  // per-particle arrays: state, sort keys, scratch
+  std::size_t grid_bytes = 0;      // per-cell and per-face arrays, solver workspaces
+};
+MemoryUse memory_use(const State& state);
+
 struct StepSize {
   double dt = 0.0;
   double cfl_dt = 0.0;
@@ -47,6 +54,7 @@ class Solver {
   long steps() const { return state_.step; }
   const StepStats& last_stats() const { return state_.stats; }
   const State& state() const { return state_; }
+  MemoryUse memory() const { return memory_use(state_); }
   State& mutable_state() { return state_; }
 
  private:

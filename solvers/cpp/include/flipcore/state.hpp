@@ -67,6 +67,10 @@ struct State {
   bool classified = false;             // cell types/density exist for the current particles
 
   FaceFields velocity;
+  // rk2 only: the grid velocity G2P sampled at each particle, which is also the
+  // first rk2 stage (same grid, same positions); valid until particles move.
+  std::vector<float> grid_velocity_at_particle;  // 3N
+  bool grid_velocity_at_particle_valid = false;
   FaceFields velocity_old;  // FLIP only
   std::array<std::vector<FaceAccumulator>, 3> accumulator;
   std::array<Field<std::uint8_t>, 3> face_flags;

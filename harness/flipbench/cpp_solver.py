@@ -1,0 +1,156 @@
+"""The C++ reference solver (flipbench._core) behind the harness's SolverProtocol.
+
+`case_config(case)` turns a validated `schema.Case` into the plain dict the
+binding takes; `CppSolver` adds nothing numerical: every step runs in C++ with
+the GIL released, and the array properties are the module's zero-copy,
+read-only NumPy views (positions/velocities are (N, 3) with strides (1, N);
+grid fields are indexed [i, j, k] in Fortran order).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+
+from .schema import Case
+from .seeding import Particles
+from .solver_api import StepStats
+
+
+def _solve(settings: Any) -> dict[str, Any]:
+    return {"tolerance": settings.tolerance, "max_iterations": settings.max_iterations,
+            "preconditioner": settings.preconditioner}
+
+
+def case_config(case: Case) -> dict[str, Any]:
+    """The binding's config: resolved cells and h, effects by name, solver settings."""
+    dc = case.density_correction
+    return {
+        "cells": list(case.cells),
+        "h": case.cell_size,
+        "obstacles": [{"min": list(b.min), "max": list(b.max)} for b in case.obstacles],
+        "particles_per_cell": case.particles_per_cell,
+        "gravity": list(case.physics.gravity),
+        "density": case.physics.density,
+        "viscosity": case.physics.viscosity,
+        "effects": list(case.effects),
+        "transfer": case.transfer.scheme,
+        "flip_ratio": case.transfer.flip_ratio,
+        "advection": case.advection,
+        "density_correction": {"mode": dc.mode, "alpha": dc.alpha, "beta": dc.beta, "scope": dc.scope,
+                               "margin": dc.margin, **_solve(dc)},
+        "pressure": _solve(case.pressure),
+        "viscosity_solver": {"method": case.viscosity_solver.method, **_solve(case.viscosity_solver)},
+        "time": {"end": case.time.end, "cfl": case.time.cfl, "dt_max": case.time.dt_max,
+                 "dt_min": case.time.dt_min, "output_every": case.time.output_every},
+    }
+
+
+def default_threads() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def _core_module():
+    from . import _core  # built by `pip install .` (scikit-build-core + nanobind)
+
+    return _core
+
+
+class CppSolver:
+    """SolverProtocol over flipbench._core.Solver."""
+
+    name = "cpp"
+    precision = "float32"
+
+    def __init__(self, case: Case, particles: Particles, threads: int | None = None) -> None:
+        core = _core_module()
+        self.version = str(core.version())
+        self.case = case
+        self._solver = core.Solver(case_config(case), particles.positions, particles.velocities,
+                                   int(threads) if threads is not None else default_threads())
+
+    # -- stepping
+    @property
+    def time(self) -> float:
+        return self._solver.time
+
+    @property
+    def steps(self) -> int:
+        return self._solver.steps
+
+    def step(self) -> StepStats:
+        return self._solver.step()
+
+    def advance_to(self, t: float) -> list[StepStats]:
+        return self._solver.advance_to(float(t))
+
+    def run_stage(self, name: str) -> int:
+        """Re-run one stage on the current state (micro-benchmarks); returns nanoseconds."""
+        return self._solver.run_stage(name)
+
+    def stage_enabled(self, name: str) -> bool:
+        return self._solver.stage_enabled(name)
+
+    @property
+    def last_stats(self) -> StepStats:
+        return self._solver.last_stats
+
+    @property
+    def memory_bytes(self) -> dict[str, int]:
+        """Bytes held by the C++ buffers: {"particles": ..., "grid": ...}."""
+        return dict(self._solver.memory_bytes)
+
+    @property
+    def threads(self) -> int:
+        return self._solver.threads
+
+    @threads.setter
+    def threads(self, value: int) -> None:
+        self._solver.threads = int(value)
+
+    # -- zero-copy read-only views
+    @property
+    def positions(self) -> np.ndarray:
+        return self._solver.positions
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self._solver.velocities
+
+    @property
+    def particle_ids(self) -> np.ndarray:
+        return self._solver.particle_ids
+
+    @property
+    def density(self) -> np.ndarray:
+        return self._solver.density
+
+    @property
+    def cell_type(self) -> np.ndarray:
+        return self._solver.cell_type
+
+    @property
+    def u(self) -> np.ndarray:
+        return self._solver.u
+
+    @property
+    def v(self) -> np.ndarray:
+        return self._solver.v
+
+    @property
+    def w(self) -> np.ndarray:
+        return self._solver.w
+
+    @property
+    def pressure(self) -> np.ndarray:
+        return self._solver.pressure
+
+
+def unstable_step_error() -> type[Exception]:
+    """The exception a step raises when it cannot be made stable (a RuntimeError)."""
+    return _core_module().UnstableStepError

@@ -1,0 +1,130 @@
+// Native benchmark: builds one of the case library's scenes in code (mirroring
+// cases/dense_blob and cases/dam_break_3d), warms up, times N steps and prints
+// the median step and per-stage medians. `flipbench bench` is the harness-side
+// equivalent that runs the real YAML case through the nanobind module.
+//
+//   flipcore_bench [dense_blob|dam_break_3d] [--steps N] [--warmup W] [--threads T] [--refine R]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "flipcore/solver.hpp"
+
+using namespace flipcore;
+
+namespace {
+
+struct Scene {
+  Config config;
+  std::vector<float> positions, velocities;
+};
+
+void fill_box(Scene& s, const Vec3d& lo, const Vec3d& hi, double density_ratio) {
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<double> jitter(-0.25, 0.25);
+  const double spacing = s.config.h / std::cbrt(s.config.particles_per_cell * density_ratio);
+  int n[3];
+  for (int a = 0; a < 3; ++a) n[a] = std::max(1, int(std::lround((hi[a] - lo[a]) / spacing)));
+  for (int k = 0; k < n[2]; ++k)
+    for (int j = 0; j < n[1]; ++j)
+      for (int i = 0; i < n[0]; ++i) {
+        const int at[3] = {i, j, k};
+        for (int a = 0; a < 3; ++a) {
+          const double step = (hi[a] - lo[a]) / n[a];
+          s.positions.push_back(float(lo[a] + (at[a] + 0.5 + jitter(rng)) * step));
+          s.velocities.push_back(0.0f);
+        }
+      }
+}
+
+Scene dense_blob() {
+  Scene s;
+  Config& c = s.config;
+  c.cells = {25, 25, 25};
+  c.h = 0.01;
+  c.particles_per_cell = 14;
+  c.density_correction_on = true;
+  c.density_correction.mode = DensityMode::adaptive;
+  c.density_correction.alpha = 1.2;
+  c.density_correction.solve = {1e-4, 200, Preconditioner::mic0};
+  c.pressure = {1e-5, 500, Preconditioner::mic0};
+  c.dt_max = 0.005;
+  c.output_every = 0.05;
+  c.time_end = 2.0;
+  fill_box(s, {0, 0, 0}, {0.125, 0.125, 0.125}, 4.39);
+  return s;
+}
+
+Scene dam_break_3d(double refine) {
+  Scene s;
+  Config& c = s.config;
+  c.cells = {int(std::lround(40 * refine)), int(std::lround(20 * refine)), int(std::lround(20 * refine))};
+  c.h = 1.0 / c.cells[0];
+  c.particles_per_cell = 8;
+  c.pressure = {1e-5, 500, Preconditioner::mic0};
+  c.dt_max = 0.005;
+  c.output_every = 0.02;
+  fill_box(s, {0, 0, 0}, {0.4, 0.3, 0.5}, 1.0);
+  return s;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string scene = "dense_blob";
+  int steps = 50, warmup = 10, threads = 2;
+  double refine = 1.0;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    const bool has_value = i + 1 < argc;
+    if (arg == "--steps" && has_value) steps = std::atoi(argv[++i]);
+    else if (arg == "--warmup" && has_value) warmup = std::atoi(argv[++i]);
+    else if (arg == "--threads" && has_value) threads = std::atoi(argv[++i]);
+    else if (arg == "--refine" && has_value) refine = std::atof(argv[++i]);
+    else if (arg == "dense_blob" || arg == "dam_break_3d") scene = arg;
+    else {
+      std::fprintf(stderr, "usage: flipcore_bench [dense_blob|dam_break_3d] [--steps N] [--warmup W] "
+                           "[--threads T] [--refine R]\n");
+      return 2;
+    }
+  }
+  if (steps < 1 || warmup < 0 || threads < 1 || !(refine > 0)) {
+    std::fprintf(stderr, "flipcore_bench: steps and threads must be >= 1, warmup >= 0, refine > 0\n");
+    return 2;
+  }
+  const Scene s = scene == "dense_blob" ? dense_blob() : dam_break_3d(refine);
+  Solver solver(s.config, s.positions.data(), s.velocities.data(), s.positions.size() / 3, threads);
+  for (int n = 0; n < warmup; ++n) solver.step();
+  std::vector<double> total;
+  std::vector<std::vector<double>> stage(kStageCount);
+  int dc_runs = 0;
+  for (int n = 0; n < steps; ++n) {
+    const StepStats& st = solver.step();
+    total.push_back(st.total_ns * 1e-6);
+    dc_runs += st.dc_triggered;
+    for (int k = 0; k < kStageCount; ++k)
+      if (st.stage_ran[k]) stage[k].push_back(st.stage_ns[k] * 1e-6);
+  }
+  std::printf("scene %s  particles %zu  cells %dx%dx%d  threads %d  steps %d (after %d warm-up)\n",
+              scene.c_str(), s.positions.size() / 3, s.config.cells[0], s.config.cells[1], s.config.cells[2],
+              threads, steps, warmup);
+  std::printf("step median %.3f ms  min %.3f  max %.3f  density correction ran in %d steps\n", median(total),
+              *std::min_element(total.begin(), total.end()), *std::max_element(total.begin(), total.end()),
+              dc_runs);
+  for (int k = 0; k < kStageCount; ++k)
+    if (!stage[k].empty()) std::printf("  %-20s %8.3f ms\n", stage_name(static_cast<Stage>(k)), median(stage[k]));
+  return 0;
+}
