@@ -64,13 +64,15 @@ def main(argv: list[str] | None = None) -> int:
     particles = seed_particles(case)
     solvers = {name: make_solver(name, case, particles, threads=args.threads) for name in ("cpp", "python")}
     records = interleaved(solvers, args.steps, args.warmup)
-    medians = {name: float(np.median([ns for ns, _ in samples])) / 1e6 for name, samples in records.items()}
+    wall = {name: float(np.median([ns for ns, _ in samples])) / 1e6 for name, samples in records.items()}
+    own = {name: float(np.median([s["total_ns"] for _, s in samples])) / 1e6 for name, samples in records.items()}
     print(f"case {case.name} {case.cells} cells, {particles.count} particles, {args.steps} timed steps each")
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
     for name, samples in records.items():
         stages = " ".join(f"{k}={v:.3f}" for k, v in stage_medians(samples).items())
-        print(f"{name:>6}: median step {medians[name]:.3f} ms  [{stages}]")
-    print(f"ratio python/cpp: {medians['python'] / medians['cpp']:.1f}x")
+        print(f"{name:>6}: median step() {wall[name]:.3f} ms, own total_ns {own[name]:.3f} ms  [{stages}]")
+    print(f"ratio python/cpp: {wall['python'] / wall['cpp']:.1f}x by step() wall time, "
+          f"{own['python'] / own['cpp']:.1f}x by the solvers' own total_ns")
     return 0
 
 

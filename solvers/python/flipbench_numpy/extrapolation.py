@@ -36,7 +36,8 @@ def extrapolate_component(face: np.ndarray, valid: np.ndarray, solid: np.ndarray
 
 
 def extrapolate(grid, faces, old_faces, weight_sums, fluid_faces) -> None:
-    """Extend velocities two faces into air; unsampled u_old faces copy the new value.
+    """DESIGN.md stage 6: extend velocities two faces into air; unsampled u_old faces
+    copy the new value.
 
     In place on `faces` and `old_faces` (their FLIP delta becomes 0; None
     without FLIP).
