@@ -20,4 +20,4 @@ checks:
   volume_drift_max: 0.01
   velocity_max: 1.0e-3
   references:
-    hydrostatic_pressure: {rms_max: 0.02}
+    hydrostatic_pressure: {rms_max: 1.0e-5, max_max: 1.0e-4}   # p/(rho0 g D); measured 1e-16

@@ -20,3 +20,6 @@ solvers: [cpp, python]
 checks:
   particle_count: exact
   volume_drift_max: 0.02
+  references:                      # E/E0 error, measured on flip (this file): see README "Validation"
+    taylor_green_energy: {rms_max: 0.06, max_max: 0.1}
+    jaxcfd_taylor_green_energy: {rms_max: 0.06, max_max: 0.1}
