@@ -35,14 +35,21 @@ class AxisWeights:
     """The two 1D nodes and weights along one axis for one offset (2, N each)."""
 
     def __init__(self, coordinate: np.ndarray, h: float, offset: float, nodes: int):
-        g = coordinate / h - offset
-        base = np.floor(g)
-        frac = g - base
-        base = base.astype(np.int64)
-        self.nodes = np.clip(np.stack([base, base + 1]), 0, nodes - 1)
-        self.weights = np.stack([1.0 - frac, frac])
-        self.h = h
-        self.positions = (self.nodes + offset) * h  # of the (clamped) nodes [m]
+        g = coordinate * (1.0 / h) - offset
+        lower = np.floor(g)
+        self.weights = np.empty((2, len(g)))
+        np.subtract(g, lower, out=self.weights[1])
+        np.subtract(1.0, self.weights[1], out=self.weights[0])
+        self.nodes = np.empty((2, len(g)), dtype=np.int64)
+        self.nodes[0] = lower
+        np.add(self.nodes[0], 1, out=self.nodes[1])
+        np.clip(self.nodes, 0, nodes - 1, out=self.nodes)
+        self.h, self.offset = h, offset
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(2, N) coordinates of the (clamped) nodes [m]."""
+        return (self.nodes + self.offset) * self.h
 
 
 class Stencil:
@@ -55,8 +62,8 @@ class Stencil:
         self.axes = axes
         self.shape = tuple(shape)
         self.size = int(np.prod(self.shape))
-        strided = [axes[a].nodes * int(flat_index(self.shape, *np.eye(3, dtype=int)[a])) for a in range(3)]
-        ix, iy, iz = _corners(*strided)
+        row, plane = int(flat_index(self.shape, 0, 1, 0)), int(flat_index(self.shape, 0, 0, 1))
+        ix, iy, iz = _corners(axes[0].nodes, axes[1].nodes * row, axes[2].nodes * plane)
         self.index = (iz + iy + ix).reshape(8, -1)
         wx, wy, wz = _corners(*(axis.weights for axis in axes))
         self.weight = (wz * wy * wx).reshape(8, -1)
