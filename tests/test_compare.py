@@ -6,6 +6,7 @@ import json
 import math
 import shutil
 
+import meshio
 import pandas as pd
 import pytest
 from conftest import DAM_BREAK_2D, SMALL_DAM, fake_factory
@@ -126,3 +127,6 @@ def test_cpp_and_python_agree_on_the_small_dam_break(tmp_path, capsys):
     assert code == 0, capsys.readouterr().out
     assert report["times_compared"] == 11 and report["passed"] is True
     assert report["metrics"]["particles"]["max_abs_diff"] == 0
+    assert report["metrics"]["fluid_cells"]["max_abs_diff"] <= 2  # same cells, up to a few ties
+    cpp_last = meshio.read(runs / "cpp" / "particles_00010.vtu")  # the C++ solver sorts by cell
+    assert sorted(cpp_last.point_data["id"]) == list(range(1600))
