@@ -66,13 +66,17 @@ def main(argv: list[str] | None = None) -> int:
     records = interleaved(solvers, args.steps, args.warmup)
     wall = {name: float(np.median([ns for ns, _ in samples])) / 1e6 for name, samples in records.items()}
     own = {name: float(np.median([s["total_ns"] for _, s in samples])) / 1e6 for name, samples in records.items()}
+    staged = {name: float(np.median([sum(s["stage_ns"].values()) for _, s in samples])) / 1e6
+              for name, samples in records.items()}
     print(f"case {case.name} {case.cells} cells, {particles.count} particles, {args.steps} timed steps each")
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
     for name, samples in records.items():
         stages = " ".join(f"{k}={v:.3f}" for k, v in stage_medians(samples).items())
-        print(f"{name:>6}: median step() {wall[name]:.3f} ms, own total_ns {own[name]:.3f} ms  [{stages}]")
-    print(f"ratio python/cpp: {wall['python'] / wall['cpp']:.1f}x by step() wall time, "
-          f"{own['python'] / own['cpp']:.1f}x by the solvers' own total_ns")
+        print(f"{name:>6}: median step() {wall[name]:.3f} ms, total_ns {own[name]:.3f} ms, "
+              f"sum of stages {staged[name]:.3f} ms  [{stages}]")
+    print("ratio python/cpp: " + ", ".join(
+        f"{label} {numbers['python'] / numbers['cpp']:.1f}x"
+        for label, numbers in (("step() wall", wall), ("total_ns", own), ("sum of stages", staged))))
     return 0
 
 
