@@ -15,10 +15,13 @@ OBSTACLE_PASSES = 3
 def clamp_to_domain(grid, points: np.ndarray, velocities: np.ndarray | None) -> None:
     """Per axis clamp into [eps, L - eps], eps = 1e-3 h; a clamped axis zeroes that velocity."""
     eps = 1e-3 * grid.h
-    low, high = eps, (grid.size - eps)[:, None]
+    low, high = eps, np.broadcast_to((grid.size - eps)[:, None], points.shape)
+    below = ~(points >= low)  # NaN counts as below, as in the C++ solver: never left outside
+    above = points > high
+    points[below] = low
+    points[above] = high[above]
     if velocities is not None:
-        velocities[(points < low) | (points > high)] = 0.0
-    np.clip(points, low, high, out=points)
+        velocities[below | above] = 0.0
 
 
 def _exits(grid, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
