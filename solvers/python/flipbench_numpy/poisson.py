@@ -36,7 +36,7 @@ def _inner_open(grid, axis: int) -> np.ndarray:
     return open_faces
 
 
-def _pin_if_closed(grid, solve: np.ndarray, diag: np.ndarray, off) -> np.ndarray:
+def _pin_if_closed(solve: np.ndarray, diag: np.ndarray, off) -> np.ndarray:
     """Drop the lowest solve cell when no solve cell has a Dirichlet neighbour."""
     neighbours_in_set = sum(-o for o in off)
     neighbours_in_set = neighbours_in_set + sum(-np.roll(o, 1, axis=a) for a, o in enumerate(off))
@@ -53,7 +53,7 @@ def poisson_matrix(grid, solve: np.ndarray) -> pcg.StencilMatrix:
     """The (pinned if needed) 7-point matrix on the cells where `solve` is True."""
     diag = np.where(solve, open_face_counts(grid), 0.0)
     off = _couplings(grid, solve)
-    pinned = _pin_if_closed(grid, solve, diag, off)
+    pinned = _pin_if_closed(solve, diag, off)
     if pinned is not solve:
         diag = np.where(pinned, diag, 0.0)
         off = _couplings(grid, pinned)

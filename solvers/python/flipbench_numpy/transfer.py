@@ -129,11 +129,6 @@ class Sampler:
         return self._cell
 
 
-def face_stencils(points: np.ndarray, grid) -> list[Stencil]:
-    """One stencil per velocity component at `points` (3, N)."""
-    return Sampler(points, grid).faces()
-
-
 def affine_node_terms(stencil: Stencil, points: np.ndarray, c_row: np.ndarray) -> np.ndarray:
     """(8, N) APIC term c_p,a . (x_face - x_p) at each node (Jiang et al. 2015, eq. 11).
 
