@@ -115,10 +115,14 @@ def _lobovsky_panels(axes, case: Case, metrics: pd.DataFrame) -> None:
 
     scales = dam_break.dam_scales(case)
     table = data.lobovsky_levels()
+    foam = openfoam.stored_series(case.name)
     T = scales.lobovsky_T(metrics["time"])
     for ax, (x, column) in zip(axes, dam_break.lobovsky_gauges(case)):
         ax.plot(T, metrics[gauge_column(x)] / scales.height, label="this run")
         ax.plot(table["T"], table[column], "k.", ms=2, label=f"Lobovsky 2014 ({column})")
+        if foam is not None and gauge_column(x) in foam:
+            ax.plot(scales.lobovsky_T(foam["time"]), foam[gauge_column(x)] / scales.height, "g-.",
+                    label="interFoam")
         ax.set(xlabel="T = t sqrt(g/H)", ylabel="h / H", title=f"gauge x = {x:g} m", xlim=(0, float(T.max())))
 
 
