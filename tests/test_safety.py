@@ -86,8 +86,6 @@ def _alias_bomb(levels: int = 9, fan_out: int = 10) -> str:
     return "\n".join(lines) + "\n"
 
 
-@pytest.mark.xfail(strict=True, reason="loader bug (cases.py _convert expands every alias, so 9 nested "
-                   "anchors of 10 aliases each walk 10^9 nodes): reported, not fixed yet")
 def test_yaml_alias_bomb_is_refused_quickly_within_bounded_memory(tmp_path):
     (tmp_path / "case.yaml").write_text(_alias_bomb())
     try:

@@ -131,6 +131,9 @@ def _parse_yaml(text: str, file: str) -> tuple[Any, dict[Path_, Mark]]:
         data = _convert(node, (), file, marks, constructor, issues)
     except RecursionError:
         raise CaseError([CaseIssue(Mark(file, 1, 1), (), "YAML nesting is too deep")]) from None
+    except _TooManyValues:
+        raise CaseError([CaseIssue(Mark(file, 1, 1), (), f"YAML expands to more than "
+                                   f"{MAX_YAML_VALUES:,} values (nested aliases?)")]) from None
     if issues:
         raise CaseError(issues)
     return data, marks
@@ -145,8 +148,18 @@ _PLAIN_TAGS = {
 }
 
 
+#: A case has a few hundred values; more means an alias bomb ("billion laughs").
+MAX_YAML_VALUES = 100_000
+
+
+class _TooManyValues(Exception):
+    pass
+
+
 def _convert(node, path, file, marks, constructor, issues):
     marks[path] = _mark(node, file)
+    if len(marks) > MAX_YAML_VALUES:
+        raise _TooManyValues
     if node.tag not in _PLAIN_TAGS:
         issues.append(CaseIssue(_mark(node, file), path,
                                 f"YAML tag {node.tag!r} is not allowed (plain values only)"))
