@@ -130,3 +130,17 @@ def test_cpp_and_python_agree_on_the_small_dam_break(tmp_path, capsys):
     assert report["metrics"]["fluid_cells"]["max_abs_diff"] <= 2  # same cells, up to a few ties
     cpp_last = meshio.read(runs / "cpp" / "particles_00010.vtu")  # the C++ solver sorts by cell
     assert sorted(cpp_last.point_data["id"]) == list(range(1600))
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(runner.solver_problem("cpp") is not None, reason=f"{runner.solver_problem('cpp')}")
+def test_issue_command_runs_both_solvers_at_full_resolution_and_they_agree(tmp_path):
+    """The issue's "done when": `flipbench run cases/dam_break_2d/case.yaml --solver all --set time.end=0.1`."""
+    assert main(["run", str(DAM_BREAK_2D), "--solver", "all", "--set", "time.end=0.1",
+                 "--out", str(tmp_path)]) == 0
+    runs = tmp_path / "dam_break_2d"
+    for solver in ("cpp", "python"):
+        table = pd.read_csv(runs / solver / "metrics.csv")
+        mesh = meshio.read(runs / solver / f"particles_{len(table) - 1:05d}.vtu")
+        assert len(mesh.points) == table["particles"].iloc[-1] == 102400
+    assert main(["compare", str(runs / "cpp"), str(runs / "python"), "--out", str(tmp_path)]) == 0
