@@ -94,3 +94,27 @@ def test_flip_with_density_correction_always_agrees_on_volume_density_and_diverg
     assert cpp_row["volume"] == pytest.approx(python_row["volume"], rel=1e-3)
     assert cpp_row["rho_max"] == pytest.approx(python_row["rho_max"], rel=1e-3)
     assert abs(cpp_row["div_linf_norm"] - python_row["div_linf_norm"]) <= 1e-3
+
+
+#: Beyond issue 4's list: the other transfer/advection options, obstacles, the local density solve.
+OPTION_VARIANTS = {
+    "dam_break_apic_rk2": ("small_dam_break", ["transfer.scheme=apic", "advection=rk2"] + TIGHT),
+    "dam_break_flip_rk2": ("small_dam_break", ["transfer.scheme=flip", "advection=rk2"] + TIGHT),
+    "obstacle_pic_euler": ("small_dam_break", PIC_EULER + ["obstacles=[{min: [0.292, 0, 0], max: [0.316, 0.048, 0.0146]}]"]),
+    "blob_local_correction": ("small_dense_blob", PIC_EULER + ["density_correction.scope=local"]),
+}
+
+
+@pytest.mark.parametrize("variant", sorted(OPTION_VARIANTS))
+def test_other_options_agree_on_positions_velocities_and_pressures_after_10_steps(variant):
+    scene, overrides = OPTION_VARIANTS[variant]
+    case, cpp, python = both_solvers(scene, overrides)
+    advance((cpp, python), 10)
+    size = np.asarray(case.domain.size)
+    x_cpp, x_py = in_input_order(cpp, cpp.positions), in_input_order(python, python.positions)
+    errors = {
+        "positions": float((np.abs(x_cpp - x_py) / size).max()),
+        "velocities": relative_error(in_input_order(cpp, cpp.velocities), in_input_order(python, python.velocities)),
+        "pressure": relative_error(cpp.pressure, python.pressure),
+    }
+    assert max(errors.values()) <= 1e-4, errors
