@@ -26,12 +26,11 @@ from pathlib import Path
 
 import pytest
 import yaml
+from flipbench.cases import CaseError, find_cases, load_case
+from flipbench.schema import Case
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
-
-from flipbench.cases import CaseError, find_cases, load_case
-from flipbench.schema import Case
 
 ROOT = Path(__file__).resolve().parents[1]
 SCALE = float(os.environ.get("FLIPBENCH_FUZZ_SCALE", "1"))
@@ -227,7 +226,7 @@ def test_mutated_case_loads_or_is_refused_with_positioned_lines(scratch, drawn):
     doc, path, kind = drawn
     text = _dump(doc)
     try:
-        file, loaded = _load_text(text, scratch)
+        _, loaded = _load_text(text, scratch)
     except CaseError as error:
         assert_clean_refusal(error, scratch / "case.yaml", text)
         return
@@ -250,7 +249,7 @@ def test_non_finite_number_is_refused_naming_its_field(scratch, drawn):
 @_fuzz_settings(100)
 @given(mutant().filter(lambda m: m[2] == "rename"))
 def test_renamed_key_is_refused_as_unknown(scratch, drawn):
-    doc, path, _ = drawn
+    doc, _, _ = drawn
     text = _dump(doc)
     with pytest.raises(CaseError) as info:
         _load_text(text, scratch)
@@ -305,7 +304,7 @@ def test_minimal_loader_counterexample_is_refused_cleanly(scratch, name):
 
 
 def _flipbench(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "flipbench.cli", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "flipbench.cli", *args], check=False, cwd=cwd,
                           capture_output=True, text=True, timeout=120)
 
 

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from flipbench import runner
 from flipbench.cases import CaseError, load_case
 from flipbench.seeding import Particles, seed_particles
@@ -37,7 +36,7 @@ def _flipbench(args: list[str], cwd: Path, memory_limit: int | None = None,
         if memory_limit:
             resource.setrlimit(resource.RLIMIT_AS, (memory_limit, memory_limit))
 
-    return subprocess.run([sys.executable, "-m", "flipbench.cli", *args], cwd=cwd, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "flipbench.cli", *args], check=False, cwd=cwd, capture_output=True,
                           text=True, timeout=timeout, preexec_fn=limit)
 
 
@@ -204,6 +203,6 @@ def test_solver_accepts_the_harness_particles(solver):
 def test_memory_limit_override_is_respected_before_anything_runs(tmp_path):
     env = {**os.environ, "FLIPBENCH_MEMORY_LIMIT": "1000"}  # 1 kB: every real case is too big
     result = subprocess.run([sys.executable, "-m", "flipbench.cli", "run", str(TANK), "--out", "out"],
-                            cwd=tmp_path, capture_output=True, text=True, timeout=120, env=env)
+                            check=False, cwd=tmp_path, capture_output=True, text=True, timeout=120, env=env)
     assert result.returncode == 2 and "GiB" in result.stderr and "Traceback" not in result.stderr
     assert _files_under(tmp_path) == []
