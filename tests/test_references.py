@@ -347,3 +347,12 @@ def test_jaxcfd_missing_is_one_line_exit_2(monkeypatch, capsys):
     assert main(["reference", "jaxcfd", "taylor_green_box", "--out", "/nonexistent"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "jax-cfd is not installed" in err[0]
+
+
+def test_interfoam_rows_are_info_only_and_zero_for_the_same_series(dam_case):
+    foam = dam_run(lambda T: 1 + 1.2 * T)
+    rows = dam_break.interfoam_rows(dam_case, foam, foam)
+    assert [r.checked for r in rows] == [False, False]
+    assert all(r.rms < 1e-12 and r.points > 10 for r in rows)
+    ahead = dam_break.interfoam_rows(dam_case, dam_run(lambda T: 1.05 + 1.2 * T), foam)
+    assert ahead[0].bias == pytest.approx(0.05, abs=1e-9)

@@ -64,6 +64,9 @@ def validate_run_folder(folder: Path, case: Case, metrics: pd.DataFrame | None =
     """Compare, judge, and write validation.json + validation.png into `folder`."""
     metrics = pd.read_csv(folder / "metrics.csv") if metrics is None else metrics
     table = evaluate_references(case, metrics, folder)
+    foam = openfoam.stored_series(case.name)
+    if foam is not None:
+        table = pd.concat([table, error_table(dam_break.interfoam_rows(case, metrics, foam))], ignore_index=True)
     outcome = Validation(folder, case, table, reference_results(case, metrics, folder), openfoam_errors(case))
     png = folder / VALIDATION_PNG
     if plot_validation(png, case, metrics, folder):
@@ -89,18 +92,20 @@ def validate_run_folder(folder: Path, case: Case, metrics: pd.DataFrame | None =
 
 
 def _dam_panels(axes, case: Case, metrics: pd.DataFrame) -> None:
-    scales = dam_break.dam_scales(case)
+    """Front and residual height: the run, interFoam, and (without obstacles) M&M and Ritter."""
+    scales = dam_break.column_scales(case)
     foam = openfoam.stored_series(case.name)
     front_ax, height_ax = axes
     T = scales.front_T(metrics["time"])
     front_ax.plot(T, metrics["front_x"] / scales.a, label="this run")
-    mm = data.martin_moyce_front()
-    front_ax.plot(mm["T"], mm["Z"], "ko", label="Martin & Moyce 1952")
-    ritter_T = np.linspace(0, (scales.tank_length / scales.a - 1) / 2, 20)
-    front_ax.plot(ritter_T, dam_break.ritter_curve(ritter_T), "k--", label="Ritter Z = 1 + 2T")
     height_ax.plot(scales.tau(metrics["time"]), metrics["column_height"] / scales.height, label="this run")
-    mh = data.martin_moyce_height()
-    height_ax.plot(mh["tau"], mh["H"], "ko", label="Martin & Moyce 1952")
+    if dam_break.is_martin_moyce_column(case):
+        mm = data.martin_moyce_front()
+        front_ax.plot(mm["T"], mm["Z"], "ko", label="Martin & Moyce 1952")
+        ritter_T = np.linspace(0, (scales.tank_length / scales.a - 1) / 2, 20)
+        front_ax.plot(ritter_T, dam_break.ritter_curve(ritter_T), "k--", label="Ritter Z = 1 + 2T")
+        mh = data.martin_moyce_height()
+        height_ax.plot(mh["tau"], mh["H"], "ko", label="Martin & Moyce 1952")
     if foam is not None:
         front_ax.plot(scales.front_T(foam["time"]), foam["front_x"] / scales.a, "g-.", label="interFoam")
         height_ax.plot(scales.tau(foam["time"]), foam["column_height"] / scales.height, "g-.", label="interFoam")
@@ -163,7 +168,9 @@ def plot_validation(path: Path, case: Case, metrics: pd.DataFrame, folder: Path)
     import matplotlib.pyplot as plt
 
     panels = []
-    if dam_break.is_martin_moyce_column(case):
+    if dam_break.is_martin_moyce_column(case) or (dam_break.column_scales(case) is not None
+                                                  and openfoam.stored_series(case.name) is not None
+                                                  and not dam_break.lobovsky_gauges(case)):
         panels.append(("dam", 2))
     if dam_break.dam_scales(case) is not None and dam_break.lobovsky_gauges(case):
         panels.append(("lobovsky", len(dam_break.lobovsky_gauges(case))))

@@ -50,14 +50,19 @@ class DamScales:
         return np.asarray(t, float) * math.sqrt(self.g / self.height)
 
 
+def column_scales(case: Case) -> DamScales | None:
+    """The column's scales (None without measurements.dam or gravity)."""
+    dam = case.measurements.dam
+    g = float(np.linalg.norm(case.physics.gravity))
+    if dam is None or g == 0:
+        return None
+    return DamScales(dam.width, dam.height, g, case.domain.size[0])
+
+
 def dam_scales(case: Case) -> DamScales | None:
     """The column's scales, or None when the dry-bed references do not apply (no dam measured,
     no gravity, or obstacles in the way of the surge)."""
-    dam = case.measurements.dam
-    g = float(np.linalg.norm(case.physics.gravity))
-    if dam is None or g == 0 or case.obstacles:
-        return None
-    return DamScales(dam.width, dam.height, g, case.domain.size[0])
+    return None if case.obstacles else column_scales(case)
 
 
 def is_martin_moyce_column(case: Case) -> bool:
@@ -149,3 +154,24 @@ def lobovsky_levels(case: Case, metrics: pd.DataFrame) -> list[ErrorRow]:
             "lobovsky_2014_levels", f"level at x = {x:g} m ({column})", "h/H vs T = t sqrt(g/H)",
             table["T"], table[column], T, level))
     return rows
+
+
+def interfoam_rows(case: Case, metrics: pd.DataFrame, foam: pd.DataFrame) -> list[ErrorRow]:
+    """The run against interFoam's stored series of the same case (info rows, never gated:
+    interFoam is another model, not the truth), in Martin & Moyce units, on interFoam's times;
+    the front before either front reaches the far wall."""
+    scales = column_scales(case)
+    if scales is None:
+        return []
+    T, t_end = _front_window(metrics, scales)
+    foam_T, foam_end = _front_window(foam, scales)
+    return [
+        compare_on_data_times("interfoam", "front Z(T) vs interFoam", "Z = x/a vs T = n t sqrt(g/a)",
+                              foam_T, foam["front_x"].to_numpy(float) / scales.a,
+                              T, metrics["front_x"].to_numpy(float) / scales.a,
+                              t_end=min(t_end, foam_end), checked=False),
+        compare_on_data_times("interfoam", "height H(tau) vs interFoam", "H = h/(n^2 a) vs tau = t sqrt(g/a)",
+                              scales.tau(foam["time"]), foam["column_height"].to_numpy(float) / scales.height,
+                              scales.tau(metrics["time"]), metrics["column_height"].to_numpy(float) / scales.height,
+                              checked=False),
+    ]
