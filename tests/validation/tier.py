@@ -43,7 +43,10 @@ class TierRun:
 TIER_RUNS = (
     # 80 x 80 x 2 cells (h = 7.3 mm, 12,800 particles) instead of 160 x 160 x 4: ~20 s in NumPy.
     TierRun("dam_break_2d", "h7.3mm", ("domain.cells=[80,80,2]",)),
-    TierRun("dam_break_lobovsky", "default"),
+    # One cell in z instead of two (14,400 particles, same h = 10 mm): h cannot be coarser,
+    # since 1.61 m and 0.6 m have no common divisor above 10 mm.
+    TierRun("dam_break_lobovsky", "z1", ("domain.size=[1.61,0.6,0.01]", "domain.cells=[161,60,1]",
+                                         "fluid.0.box.max=[0.6,0.3,0.01]")),
     # The case's tolerance is for its own transfer (flip); PIC's grid averaging dissipates
     # far more (E/E0 = 0.25 instead of 0.92 at t = 2 s on 32^2 cells, RMS error 0.46).
     TierRun("taylor_green_box", "pic", ("transfer.scheme=pic",),
@@ -68,7 +71,8 @@ class RunCache:
             if problem:
                 pytest.skip(f"solver {solver} unavailable: {problem}")
             out = self.root / tier.variant
-            result = runner.run_case(tier.load(), solver, out, overwrite=True)
+            # One thread: a validation run measures accuracy, and this box is shared.
+            result = runner.run_case(tier.load(), solver, out, threads=1, overwrite=True)
             if result.status != "completed":  # not an AssertionError: an xfail must never absorb it
                 raise RuntimeError(f"{tier.case}/{solver} {result.status}: {result.error}")
             self.folders[key] = result.folder
