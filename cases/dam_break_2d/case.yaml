@@ -24,3 +24,6 @@ checks:
   volume_drift_max: 0.05
   divergence_linf_max: 1.0e-3
   compare: {volume_drift: 0.02, front_x: 0.03, column_height: 0.03, fluid_cells: 2000}
+  references:                    # Martin & Moyce n^2 = 2, measured: see README "Validation"
+    martin_moyce_1952_front: {rms_max: 0.35, max_max: 0.5}      # Z = x/a
+    martin_moyce_1952_height: {rms_max: 0.03, max_max: 0.05}    # H = h/(n^2 a)

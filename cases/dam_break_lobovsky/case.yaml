@@ -21,3 +21,5 @@ solvers: [cpp, python]
 checks:
   particle_count: exact
   volume_drift_max: 0.05
+  references:                    # h/H at every gauge, measured: see README "Validation"
+    lobovsky_2014_levels: {rms_max: 0.25}
