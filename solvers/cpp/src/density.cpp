@@ -51,8 +51,11 @@ void estimate_density(State& s) {
       for (int a = 0; a < 3; ++a) w[a] = axis_weight(x[a] * s.inv_h, 0.5f, s.cells.extent(a));
       const Corners c = corners(s.cells, w[0], w[1], w[2]);
       double weight[8];
+      std::size_t offset[8];
       corner_weights(c, weight);
-      for (int n = 0; n < 8; ++n) sum[corner_index(c, n)] += weight[n];
+      corner_offsets(c, offset);
+      double* node = sum + c.base;
+      for (int n = 0; n < 8; ++n) node[offset[n]] += weight[n];
     }
   });
   const double inv_n = 1.0 / s.config.particles_per_cell;

@@ -47,64 +47,74 @@ inline Stencil make_stencil(const float x[3], float inv_h, const Dims& cells) {
   return s;
 }
 
-// The eight corner offsets of a trilinear stencil in one array.
+// A trilinear stencil in one array: the lower corner's flat index and the step
+// to the upper node along each axis (0 where both nodes clamp to one).
 struct Corners {
-  std::size_t x0, x1, y0, y1, z0, z1;
+  std::size_t base, dx, dy, dz;
   float fx, fy, fz;
 };
 
-inline Corners corners(const Dims& d, const AxisWeight& wx, const AxisWeight& wy,
-                       const AxisWeight& wz) {
-  const std::size_t row = std::size_t(d.nx), plane = std::size_t(d.nx) * d.ny;
-  return {std::size_t(wx.i0),         std::size_t(wx.i1),         row * wy.i0, row * wy.i1,
-          plane * wz.i0,              plane * wz.i1,              wx.f,        wy.f,
-          wz.f};
+inline Corners corners(const Dims& d, const AxisWeight& wx, const AxisWeight& wy, const AxisWeight& wz) {
+  const std::size_t row = std::size_t(d.nx), plane = row * std::size_t(d.ny);
+  return {std::size_t(wx.i0) + row * std::size_t(wy.i0) + plane * std::size_t(wz.i0),
+          std::size_t(wx.i1 - wx.i0), row * std::size_t(wy.i1 - wy.i0), plane * std::size_t(wz.i1 - wz.i0),
+          wx.f, wy.f, wz.f};
 }
 
 inline float lerp(float a, float b, float f) { return a + f * (b - a); }
 
-// Trilinear sample; a constant field is reproduced exactly (nested lerps).
-inline float gather(const float* data, const Corners& c) {
-  const float c00 = lerp(data[c.x0 + c.y0 + c.z0], data[c.x1 + c.y0 + c.z0], c.fx);
-  const float c10 = lerp(data[c.x0 + c.y1 + c.z0], data[c.x1 + c.y1 + c.z0], c.fx);
-  const float c01 = lerp(data[c.x0 + c.y0 + c.z1], data[c.x1 + c.y0 + c.z1], c.fx);
-  const float c11 = lerp(data[c.x0 + c.y1 + c.z1], data[c.x1 + c.y1 + c.z1], c.fx);
+// The eight node values, x fastest, then y, then z.
+struct CornerValues {
+  float v[8];
+};
+
+inline CornerValues load_corners(const float* data, const Corners& c) {
+  const float* p = data + c.base;
+  return {{p[0], p[c.dx], p[c.dy], p[c.dx + c.dy], p[c.dz], p[c.dx + c.dz], p[c.dy + c.dz], p[c.dx + c.dy + c.dz]}};
+}
+
+inline float interpolate(const CornerValues& n, const Corners& c) {
+  const float c00 = lerp(n.v[0], n.v[1], c.fx), c10 = lerp(n.v[2], n.v[3], c.fx);
+  const float c01 = lerp(n.v[4], n.v[5], c.fx), c11 = lerp(n.v[6], n.v[7], c.fx);
   return lerp(lerp(c00, c10, c.fy), lerp(c01, c11, c.fy), c.fz);
 }
 
-// Trilinear sample of (a - b), for the FLIP increment.
-inline float gather_difference(const float* a, const float* b, const Corners& c) {
-  auto d = [&](std::size_t n) { return a[n] - b[n]; };
-  const float c00 = lerp(d(c.x0 + c.y0 + c.z0), d(c.x1 + c.y0 + c.z0), c.fx);
-  const float c10 = lerp(d(c.x0 + c.y1 + c.z0), d(c.x1 + c.y1 + c.z0), c.fx);
-  const float c01 = lerp(d(c.x0 + c.y0 + c.z1), d(c.x1 + c.y0 + c.z1), c.fx);
-  const float c11 = lerp(d(c.x0 + c.y1 + c.z1), d(c.x1 + c.y1 + c.z1), c.fx);
-  return lerp(lerp(c00, c10, c.fy), lerp(c01, c11, c.fy), c.fz);
-}
+// Trilinear sample; a constant field is reproduced exactly (nested lerps).
+inline float gather(const float* data, const Corners& c) { return interpolate(load_corners(data, c), c); }
 
 // Exact gradient of the trilinear interpolant (APIC's C row), per metre.
-inline void gather_gradient(const float* data, const Corners& c, float inv_h, float out[3]) {
-  const float v000 = data[c.x0 + c.y0 + c.z0], v100 = data[c.x1 + c.y0 + c.z0];
-  const float v010 = data[c.x0 + c.y1 + c.z0], v110 = data[c.x1 + c.y1 + c.z0];
-  const float v001 = data[c.x0 + c.y0 + c.z1], v101 = data[c.x1 + c.y0 + c.z1];
-  const float v011 = data[c.x0 + c.y1 + c.z1], v111 = data[c.x1 + c.y1 + c.z1];
-  const float gy0 = 1.0f - c.fy, gz0 = 1.0f - c.fz, gx0 = 1.0f - c.fx;
-  out[0] = inv_h * (gz0 * (gy0 * (v100 - v000) + c.fy * (v110 - v010)) +
-                    c.fz * (gy0 * (v101 - v001) + c.fy * (v111 - v011)));
-  out[1] = inv_h * (gz0 * (gx0 * (v010 - v000) + c.fx * (v110 - v100)) +
-                    c.fz * (gx0 * (v011 - v001) + c.fx * (v111 - v101)));
-  out[2] = inv_h * (gy0 * (gx0 * (v001 - v000) + c.fx * (v101 - v100)) +
-                    c.fy * (gx0 * (v011 - v010) + c.fx * (v111 - v110)));
+inline void interpolant_gradient(const CornerValues& n, const Corners& c, float inv_h, float out[3]) {
+  const float* v = n.v;
+  const float gx0 = 1.0f - c.fx, gy0 = 1.0f - c.fy, gz0 = 1.0f - c.fz;
+  out[0] = inv_h * (gz0 * (gy0 * (v[1] - v[0]) + c.fy * (v[3] - v[2])) +
+                    c.fz * (gy0 * (v[5] - v[4]) + c.fy * (v[7] - v[6])));
+  out[1] = inv_h * (gz0 * (gx0 * (v[2] - v[0]) + c.fx * (v[3] - v[1])) +
+                    c.fz * (gx0 * (v[6] - v[4]) + c.fx * (v[7] - v[5])));
+  out[2] = inv_h * (gy0 * (gx0 * (v[4] - v[0]) + c.fx * (v[5] - v[1])) +
+                    c.fy * (gx0 * (v[6] - v[2]) + c.fx * (v[7] - v[3])));
 }
 
-// The eight trilinear weights in corner order (x fastest, then y, then z).
+// Offsets of the eight nodes from c.base, in corner order.
+inline void corner_offsets(const Corners& c, std::size_t out[8]) {
+  out[0] = 0;
+  out[1] = c.dx;
+  out[2] = c.dy;
+  out[3] = c.dx + c.dy;
+  out[4] = c.dz;
+  out[5] = c.dx + c.dz;
+  out[6] = c.dy + c.dz;
+  out[7] = c.dx + c.dy + c.dz;
+}
+
+// The eight trilinear weights in corner order, float64 for the accumulation.
 inline void corner_weights(const Corners& c, double w[8]) {
-  const double wx[2] = {1.0 - c.fx, c.fx}, wy[2] = {1.0 - c.fy, c.fy}, wz[2] = {1.0 - c.fz, c.fz};
-  for (int n = 0; n < 8; ++n) w[n] = wx[n & 1] * wy[(n >> 1) & 1] * wz[n >> 2];
-}
-
-inline std::size_t corner_index(const Corners& c, int n) {
-  return ((n & 1) ? c.x1 : c.x0) + (((n >> 1) & 1) ? c.y1 : c.y0) + ((n >> 2) ? c.z1 : c.z0);
+  const double wx0 = 1.0 - double(c.fx), wx1 = c.fx;
+  const double wy0 = 1.0 - double(c.fy), wy1 = c.fy, wz0 = 1.0 - double(c.fz), wz1 = c.fz;
+  const double yz[4] = {wy0 * wz0, wy1 * wz0, wy0 * wz1, wy1 * wz1};
+  for (int n = 0; n < 4; ++n) {
+    w[2 * n] = wx0 * yz[n];
+    w[2 * n + 1] = wx1 * yz[n];
+  }
 }
 
 }  // namespace flipcore

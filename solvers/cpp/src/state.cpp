@@ -111,7 +111,10 @@ void initialize_state(State& s, const Config& config, const float* positions, co
     const Dims d = face_dims(s.cells, a);
     s.velocity[a] = Field<float>(d, 0.0f);
     s.accumulator[a].assign(d.size(), FaceAccumulator{0.0, 0.0});
-    if (config.transfer == Transfer::flip) s.velocity_old[a] = Field<float>(d, 0.0f);
+    if (config.transfer == Transfer::flip) {
+      s.velocity_old[a] = Field<float>(d, 0.0f);
+      s.flip_blend[a] = Field<float>(d, 0.0f);
+    }
   }
   if (config.density_correction_on && config.density_correction.mode != DensityMode::off) {
     s.dc = std::make_unique<DensityCorrectionBuffers>();

@@ -32,12 +32,14 @@ void scatter_particle(State& s, std::size_t q, bool apic) {
   for (int a = 0; a < 3; ++a) {
     const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
     double w[8];
+    std::size_t offset[8];
     corner_weights(c, w);
-    FaceAccumulator* acc = s.accumulator[a].data();
+    corner_offsets(c, offset);
+    FaceAccumulator* node = s.accumulator[a].data() + c.base;
     const double v = p.vel(a)[q];
     if (!apic) {
       for (int n = 0; n < 8; ++n) {
-        FaceAccumulator& slot = acc[corner_index(c, n)];
+        FaceAccumulator& slot = node[offset[n]];
         slot.weight += w[n];
         slot.weighted_velocity += w[n] * v;
       }
@@ -50,7 +52,7 @@ void scatter_particle(State& s, std::size_t q, bool apic) {
       const double dy = ((n >> 1) & 1) ? o.d1[1] : o.d0[1];
       const double dz = (n >> 2) ? o.d1[2] : o.d0[2];
       const double value = v + ca[0] * dx + ca[1] * dy + ca[2] * dz;
-      FaceAccumulator& slot = acc[corner_index(c, n)];
+      FaceAccumulator& slot = node[offset[n]];
       slot.weight += w[n];
       slot.weighted_velocity += w[n] * value;
     }
@@ -95,29 +97,40 @@ void particles_to_grid(State& s) {
   zero_solid_faces(s);
 }
 
+// FLIP's v = r (v + I(u - u_old)) + (1 - r) I(u) equals r v + I(u - r u_old):
+// one interpolation of a blended grid instead of two.
+void blend_flip_grid(State& s, float r) {
+  for (int a = 0; a < 3; ++a) {
+    const float* u = s.velocity[a].data.data();
+    const float* old = s.velocity_old[a].data.data();
+    float* blend = s.flip_blend[a].data.data();
+    parallel_for(s.velocity[a].size(), s.threads, [&](std::size_t f) { blend[f] = u[f] - r * old[f]; });
+  }
+}
+
 void grid_to_particles(State& s) {
   Particles& p = s.particles;
   const Transfer scheme = s.config.transfer;
   const float r = float(s.config.flip_ratio);
+  if (scheme == Transfer::flip) blend_flip_grid(s, r);
   float* sampled = s.grid_velocity_at_particle.empty() ? nullptr : s.grid_velocity_at_particle.data();
   parallel_for(p.count, s.threads, [&](std::size_t q) {
     const float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
     const Stencil st = make_stencil(x, s.inv_h, s.cells);
     for (int a = 0; a < 3; ++a) {
       const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
-      const float* u = s.velocity[a].data.data();
-      const float pic = gather(u, c);
+      const CornerValues nodes = load_corners(s.velocity[a].data.data(), c);
+      const float pic = interpolate(nodes, c);
       if (sampled) sampled[a * p.count + q] = pic;
       float& v = p.vel(a)[q];
       if (scheme == Transfer::pic) {
         v = pic;
       } else if (scheme == Transfer::flip) {
-        const float delta = gather_difference(u, s.velocity_old[a].data.data(), c);
-        v = r * (v + delta) + (1.0f - r) * pic;
+        v = r * v + gather(s.flip_blend[a].data.data(), c);
       } else {
         v = pic;
         float grad[3];
-        gather_gradient(u, c, s.inv_h, grad);
+        interpolant_gradient(nodes, c, s.inv_h, grad);
         for (int b = 0; b < 3; ++b) p.c(a, b)[q] = grad[b];
       }
     }

@@ -72,6 +72,7 @@ struct State {
   std::vector<float> grid_velocity_at_particle;  // 3N
   bool grid_velocity_at_particle_valid = false;
   FaceFields velocity_old;  // FLIP only
+  FaceFields flip_blend;    // FLIP only: u - flip_ratio * u_old, for G2P
   std::array<std::vector<FaceAccumulator>, 3> accumulator;
   std::array<Field<std::uint8_t>, 3> face_flags;
   Field<float> pressure;
