@@ -2,7 +2,7 @@
 
 `FakeSolver` implements solver_api.SolverProtocol with trivial physics
 (particles fall ballistically and are clamped into the domain, the grid is
-still), so the runner, output and compare can be tested independently of
+still, no cell is ever solid: the test cases have no obstacles), so the runner, output and compare can be tested independently of
 the real solvers.
 """
 
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from flipbench.cases import load_case
-from flipbench.solver_api import CELL_AIR, CELL_FLUID, CELL_SOLID, STAGES
+from flipbench.solver_api import CELL_AIR, CELL_FLUID, STAGES
 
 ROOT = Path(__file__).resolve().parents[1]
 DAM_BREAK_2D = ROOT / "cases" / "dam_break_2d" / "case.yaml"
@@ -116,5 +116,3 @@ def small_dam():
 def fake_solver_factory():
     return fake_factory
 
-
-assert CELL_SOLID == 2  # the fake solver never marks solids; the case has no obstacles
