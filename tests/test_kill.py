@@ -1,0 +1,152 @@
+"""Nothing is lost: kill -9 in the middle of `flipbench run` or `flipbench sweep`, for real.
+
+A SIGKILL gives the process no chance to clean up, so the only protection
+is that every file is written under a temporary name and renamed. After the
+kill, every file under its final name must parse completely (CSV, JSON,
+VTU, VTI, PVD, and every file the PVD names must exist); temporary
+leftovers (`.NAME.tmp-*`) are allowed. A re-run then completes: `run` with
+--overwrite, `sweep` by resuming from its cache.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from flipbench import output
+
+ROOT = Path(__file__).resolve().parents[1]
+DAM = ROOT / "cases" / "dam_break_2d"
+SMALL_DAM = ["--set", "domain.refine=0.25", "--set", "time.end=0.4"]  # 40x40x1 cells, 200 steps
+TINY = ROOT / "cases" / "stress" / "tiny_grid"
+
+
+def _start(args: list[str], cwd: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "flipbench.cli", *args], cwd=cwd,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _kill_when(process: subprocess.Popen, ready, timeout: float = 120.0) -> None:
+    """SIGKILL `process` as soon as `ready()` is true; fail if it finishes or times out first."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        if process.poll() is not None:
+            pytest.fail(f"the process ended (exit {process.returncode}) before it could be killed: "
+                        f"{process.stderr.read()[-2000:]}")
+        if time.monotonic() > deadline:
+            process.kill()
+            pytest.fail("the process never reached the point where it was to be killed")
+        time.sleep(0.01)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait(timeout=30)
+    process.stderr.close()
+    assert process.returncode == -signal.SIGKILL
+
+
+def _rows(path: Path) -> int:
+    try:
+        return len(pd.read_csv(path))
+    except (OSError, pd.errors.EmptyDataError, pd.errors.ParserError):
+        return 0
+
+
+def _assert_parses(path: Path) -> None:
+    """The file is complete: its reader gets through all of it."""
+    suffix = path.suffix
+    if suffix == ".csv":
+        pd.read_csv(path)
+    elif suffix == ".json":
+        json.loads(path.read_text(encoding="utf-8"))
+    elif suffix == ".vti":
+        fields, _, _ = output.read_image_vti(path)
+        assert fields
+    elif suffix == ".vtu":
+        import meshio
+
+        assert len(meshio.read(path).points) >= 0
+    elif suffix == ".pvd":
+        for _, _, name in output.read_pvd(path):
+            _assert_parses(path.parent / name)
+    elif suffix == ".txt":
+        path.read_text(encoding="utf-8")
+    else:
+        pytest.fail(f"unexpected file {path}")
+
+
+def _assert_every_final_file_parses(root: Path) -> int:
+    finals = [p for p in root.rglob("*") if p.is_file() and not p.name.startswith(".")]
+    for path in finals:
+        _assert_parses(path)
+    return len(finals)
+
+
+@pytest.mark.parametrize("solver, rows", [("python", 2), ("cpp", 5)])
+def test_sigkill_during_run_leaves_only_complete_files_and_a_rerun_completes(tmp_path, solver, rows):
+    args = ["run", str(DAM), "--solver", solver, "--out", "out", *SMALL_DAM, "--threads", "1"]
+    folder = tmp_path / "out" / "dam_break_2d" / solver
+    _kill_when(_start(args, tmp_path), lambda: _rows(folder / "metrics.csv") >= rows)
+    assert _assert_every_final_file_parses(folder) >= 3
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["status"] == "running", "the run was meant to be killed before its end"
+    done = subprocess.run([sys.executable, "-m", "flipbench.cli", *args, "--overwrite"], check=False,
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode in (0, 1), done.stderr[-2000:]
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["sim_time"] == pytest.approx(0.4)
+    _assert_every_final_file_parses(folder)
+    assert not [p.name for p in folder.iterdir() if p.name.startswith(".")], "--overwrite starts clean"
+
+
+def test_rerun_without_overwrite_refuses_to_touch_a_killed_run(tmp_path):
+    args = ["run", str(DAM), "--solver", "python", "--out", "out", *SMALL_DAM]
+    folder = tmp_path / "out" / "dam_break_2d" / "python"
+    _kill_when(_start(args, tmp_path), lambda: _rows(folder / "metrics.csv") >= 1)
+    before = {p.name: p.stat().st_mtime_ns for p in folder.iterdir()}
+    refused = subprocess.run([sys.executable, "-m", "flipbench.cli", *args], check=False, cwd=tmp_path,
+                             capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and "--overwrite" in refused.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in folder.iterdir()} == before
+
+
+SWEEP = """\
+sweep: 1
+name: kill_test
+threads: 1
+studies:
+  - name: tiny
+    case: {case}
+    solvers: [python]
+    set: [time.max_steps=40, time.end=10]
+    design: grid
+    axes:
+      transfer.flip_ratio: [0.6, 0.7, 0.8, 0.9]
+"""
+
+
+def test_sigkill_during_sweep_keeps_finished_points_and_a_rerun_resumes(tmp_path):
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(SWEEP.format(case=TINY))
+    args = ["sweep", str(sweep), "--out", "out", "--workers", "1", "--no-progress"]
+    points = tmp_path / "out" / "kill_test" / "points"
+
+    def finished() -> int:
+        return len([p for p in points.glob("*.json")]) if points.is_dir() else 0
+
+    _kill_when(_start(args, tmp_path), lambda: finished() >= 1)
+    kept = finished()
+    assert _assert_every_final_file_parses(tmp_path / "out") >= kept
+    done = subprocess.run([sys.executable, "-m", "flipbench.cli", *args], check=False, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert f"{kept} from the cache" in done.stdout, done.stdout
+    assert finished() == 4
+    assert len(pd.read_csv(tmp_path / "out" / "kill_test" / "results.csv")) == 4
+    _assert_every_final_file_parses(tmp_path / "out")
