@@ -9,21 +9,29 @@ from __future__ import annotations
 import json
 import math
 import typing
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-
 from flipbench import checks, openfoam
 from flipbench.cases import load_case
 from flipbench.cli import main
 from flipbench.metrics import front_x, gauge_column, solid_mask
-from flipbench.references import (EVALUATORS, evaluate_reference, evaluate_reference_checks,
-                                  evaluate_references, judge, read_reference_csv, reference_dir)
-from flipbench.references import dam_break, data, hydrostatic, taylor_green
+from flipbench.references import (
+    EVALUATORS,
+    dam_break,
+    data,
+    evaluate_reference,
+    evaluate_reference_checks,
+    evaluate_references,
+    hydrostatic,
+    judge,
+    read_reference_csv,
+    reference_dir,
+    taylor_green,
+)
 from flipbench.schema import ReferenceCheck, ReferenceName
-
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -92,7 +92,7 @@ def run_jaxcfd(case: Case) -> JaxCfdResult:
     every = case.time.output_every
     per_output = max(1, math.ceil(every / min(stable, case.time.dt_max) - 1e-9))
     dt = every / per_output
-    outputs = int(round(case.time.end / every))
+    outputs = round(case.time.end / every)
     # jax-cfd's `viscosity` is dynamic (it diffuses with viscosity / density): density 1 makes it nu.
     step = cfd.equations.semi_implicit_navier_stokes(
         density=1.0, viscosity=nu, dt=dt, grid=grid,
@@ -124,20 +124,19 @@ def write_reference(result: JaxCfdResult, command: str, out_dir: Path | None = N
     versions = provenance.library_versions(("jax", "jaxlib", "jax-cfd", "numpy"))
     nu = result.case.physics.viscosity if result.case.has("viscosity") else 0.0
     header = [
-        f"# jax-cfd {versions.get('jax-cfd')} (jax {versions.get('jax')}) Taylor-Green vortex "
-        f"u = A sin x cos y, v = -A cos x sin y, A = {result.case.initial_velocity.amplitude:g} m/s,",
-        f"# periodic [0, 2 pi]^2, {result.cells}^2 cells, nu = {nu:g} m^2/s, dt = {result.dt:.6g} s, "
-        "semi_implicit_navier_stokes + convect_linear.",
+        (f"# jax-cfd {versions.get('jax-cfd')} (jax {versions.get('jax')}) Taylor-Green vortex "
+         f"u = A sin x cos y, v = -A cos x sin y, A = {result.case.initial_velocity.amplitude:g} m/s,"),
+        (f"# periodic [0, 2 pi]^2, {result.cells}^2 cells, nu = {nu:g} m^2/s, dt = {result.dt:.6g} s, "
+         "semi_implicit_navier_stokes + convect_linear."),
         f"# Made by: {command}. energy_ratio = E(t)/E(0), E = 1/2 mean(u^2 + v^2) on the staggered grid.",
     ]
     csv_body = result.energy.to_csv(index=False, float_format="%.10g")
     energy_path = folder / f"{name}_energy.csv"
     output.write_text(energy_path, "\n".join(header) + "\n" + csv_body)
     npz_path = folder / f"{name}_velocity.npz"
-    with output.atomic_path(npz_path) as tmp:
-        with open(tmp, "wb") as handle:
-            np.savez_compressed(handle, u=result.u, v=result.v, time=result.case.time.end,
-                                cell_size=2 * math.pi / result.cells, u_offset=(1.0, 0.5), v_offset=(0.5, 1.0))
+    with output.atomic_path(npz_path) as tmp, open(tmp, "wb") as handle:
+        np.savez_compressed(handle, u=result.u, v=result.v, time=result.case.time.end,
+                            cell_size=2 * math.pi / result.cells, u_offset=(1.0, 0.5), v_offset=(0.5, 1.0))
     json_path = folder / f"{name}.json"
     output.write_json(json_path, {
         "case": name, "solver": "jax-cfd", "versions": versions,

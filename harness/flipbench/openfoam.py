@@ -388,7 +388,8 @@ def _run_tool(args: list[str], folder: Path) -> str:
     env = {**os.environ, "WM_PROJECT_DIR": WM_PROJECT_DIR}
     log = folder / f"log.{args[0]}"
     with open(log, "w", encoding="utf-8") as out:
-        code = subprocess.run(args, cwd=folder, env=env, stdout=out, stderr=subprocess.STDOUT).returncode
+        code = subprocess.run(args, cwd=folder, env=env, stdout=out, stderr=subprocess.STDOUT,
+                              check=False).returncode
     text = log.read_text(encoding="utf-8", errors="replace")
     if code != 0:
         lines = [line.strip() for line in text.splitlines() if line.strip()]

@@ -12,7 +12,6 @@ checks and the validation test tier use.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,8 +19,15 @@ import numpy as np
 import pandas as pd
 
 from . import checks, openfoam, output, provenance
-from .references import (dam_break, data, evaluate_reference, evaluate_references, hydrostatic,
-                         judge, taylor_green)
+from .references import (
+    dam_break,
+    data,
+    evaluate_reference,
+    evaluate_references,
+    hydrostatic,
+    judge,
+    taylor_green,
+)
 from .references.compare import error_table
 from .schema import Case
 
@@ -183,12 +189,13 @@ def plot_validation(path: Path, case: Case, metrics: pd.DataFrame, folder: Path)
         return False
     fig, axes = plt.subplots(1, count, figsize=(5 * count, 4), squeeze=False)
     axes = list(axes[0])
+    draw = {"dam": lambda ax: _dam_panels(ax, case, metrics),
+            "lobovsky": lambda ax: _lobovsky_panels(ax, case, metrics),
+            "tg": lambda ax: _taylor_green_panel(ax[0], case, metrics),
+            "hydro": lambda ax: _hydrostatic_panel(ax[0], case, folder)}
     for kind, n in panels:
         mine, axes = axes[:n], axes[n:]
-        {"dam": lambda: _dam_panels(mine, case, metrics),
-         "lobovsky": lambda: _lobovsky_panels(mine, case, metrics),
-         "tg": lambda: _taylor_green_panel(mine[0], case, metrics),
-         "hydro": lambda: _hydrostatic_panel(mine[0], case, folder)}[kind]()
+        draw[kind](mine)
         for ax in mine:
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
 from flipbench import openfoam
 from flipbench.cases import load_case
 from flipbench.references import dam_break, reference_dir

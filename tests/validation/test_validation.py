@@ -9,13 +9,11 @@ from __future__ import annotations
 
 import pandas as pd
 import pytest
-
 from flipbench import checks
 from flipbench.references import evaluate_reference, format_error_table, judge
 from flipbench.references.compare import error_table
 from flipbench.validation import validate_run_folder
-
-from tier import TIER_RUNS, TierRun, tier_runs  # noqa: F401 (tier_runs is a fixture)
+from tier import TIER_RUNS, RunCache, TierRun, run_cache
 
 pytestmark = pytest.mark.validate
 
@@ -40,6 +38,11 @@ def _cases():
                     params.append(pytest.param(tier, solver, name, limit,
                                                id=f"{tier.case}-{tier.variant}-{solver}-{name}<={limit:g}"))
     return params
+
+
+@pytest.fixture(scope="session")
+def tier_runs(tmp_path_factory) -> RunCache:
+    return run_cache(tmp_path_factory)
 
 
 @pytest.mark.parametrize("tier, solver, metric, tolerance", _cases())

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-
 from flipbench import runner
 from flipbench.cases import LoadedCase, load_case
 
@@ -79,7 +78,6 @@ class RunCache:
         return self.folders[key]
 
 
-@pytest.fixture(scope="session")
-def tier_runs(tmp_path_factory) -> RunCache:
+def run_cache(tmp_path_factory) -> RunCache:
     kept = os.environ.get("FLIPBENCH_VALIDATION_OUT")
     return RunCache(Path(kept) if kept else tmp_path_factory.mktemp("validation"))

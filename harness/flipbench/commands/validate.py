@@ -22,8 +22,8 @@ import pandas as pd
 
 from .. import runner
 from ..cases import LoadedCase, load_case
-from ..cli import EXIT_BAD_INPUT, EXIT_FAIL, EXIT_OK, add_set_option
 from ..checks import format_table
+from ..cli import EXIT_BAD_INPUT, EXIT_FAIL, EXIT_OK, add_set_option
 from ..references import format_error_table
 from ..schema import Case
 from .reference import resolve_case

@@ -10,8 +10,15 @@ hydrostatic (pressure), registry (name -> evaluator, the check hook).
 
 from .compare import TABLE_COLUMNS, ErrorRow, error_table, format_error_table
 from .data import ReferenceDataMissing, read_reference_csv, reference_dir
-from .registry import (EVALUATORS, evaluate_reference, evaluate_reference_checks,
-                       evaluate_references, judge, load_run, reference_names)
+from .registry import (
+                       EVALUATORS,
+                       evaluate_reference,
+                       evaluate_reference_checks,
+                       evaluate_references,
+                       judge,
+                       load_run,
+                       reference_names,
+)
 
 __all__ = [
     "EVALUATORS", "TABLE_COLUMNS", "ErrorRow", "ReferenceDataMissing", "error_table",

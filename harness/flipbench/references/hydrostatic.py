@@ -46,8 +46,7 @@ def hydrostatic_rows(case: Case, pressure: np.ndarray, cell_type: np.ndarray) ->
     h = case.cell_size
     rho_g = case.physics.density * abs(g[1])
     columns = _floor_columns(np.asarray(cell_type))  # (nx, nz)
-    nx, ny, nz = pressure.shape
-    j = np.arange(ny)[None, :, None]
+    j = np.arange(pressure.shape[1])[None, :, None]
     in_column = j < columns[:, None, :]
     y_centre = (j + 0.5) * h
     depth_scale = rho_g * float(columns.max()) * h
