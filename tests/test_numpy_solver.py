@@ -54,6 +54,22 @@ def test_numpy_solver_implements_the_solver_protocol():
         solver.positions[0, 0] = 1.0  # read-only view
 
 
+@pytest.mark.parametrize("bad", ["two_columns", "complex", "nan_velocity", "one_row_short"])
+def test_bad_particle_arrays_are_refused_with_one_clear_error(bad):
+    case = load_case(CASES / "hydrostatic_tank").case
+    good = seed_particles(case)
+    velocities_nan = good.velocities.copy()
+    velocities_nan[3, 1] = np.nan
+    particles = {
+        "two_columns": Particles(np.ascontiguousarray(good.positions[:, :2]), good.velocities),
+        "complex": Particles(good.positions.astype(np.complex64), good.velocities),
+        "nan_velocity": Particles(good.positions, velocities_nan),
+        "one_row_short": Particles(good.positions, good.velocities[:-1].copy()),
+    }[bad]
+    with pytest.raises((ValueError, TypeError), match="particle (positions|velocities)"):
+        NumpySolver(case, particles)
+
+
 def test_stages_whose_effect_is_absent_are_not_run():
     _, solver = build("dam_break_2d", SMALL_DAM + ["effects=[]"])
     stats = solver.step()

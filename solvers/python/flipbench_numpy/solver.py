@@ -23,6 +23,21 @@ from .timestep import StepSize, choose_step
 VERSION = "0.1.0"
 
 
+def _particle_array(name: str, array, rows: int | None = None) -> np.ndarray:
+    """The (3, N) float64 copy of an (N, 3) real, finite particle array; one clear error otherwise."""
+    values = np.asarray(array)
+    if values.dtype.kind not in "fiu":
+        raise TypeError(f"particle {name} must be a real numeric (N, 3) array, not dtype {values.dtype}")
+    if values.ndim != 2 or values.shape[1] != 3:
+        raise ValueError(f"particle {name} must have shape (N, 3), not {values.shape}")
+    if rows is not None and values.shape[0] != rows:
+        raise ValueError(f"particle {name} have {values.shape[0]} rows but positions have {rows}")
+    finite = np.isfinite(values).all(axis=1)
+    if not finite.all():
+        raise ValueError(f"particle {name} must be finite: row {int(np.argmin(finite))} is not")
+    return np.array(values, dtype=np.float64).T.copy()
+
+
 def _read_only(array: np.ndarray) -> np.ndarray:
     view = array.view()
     view.flags.writeable = False
@@ -56,9 +71,9 @@ class NumpySolver:
         self.grid = Grid(case)
         self._poisson = PoissonSolver(self.grid)  # allocates nothing until a solve runs
         self.threads = threads  # NumPy runs single-threaded here; accepted for the interface
-        self._x = np.array(particles.positions, dtype=np.float64).T.copy()
-        self._v = np.array(particles.velocities, dtype=np.float64).T.copy()
+        self._x = _particle_array("positions", particles.positions)
         count = self._x.shape[1]
+        self._v = _particle_array("velocities", particles.velocities, rows=count)
         self._ids = np.arange(count, dtype=np.int64)
         self._c = np.zeros((3, 3, count)) if case.transfer.scheme == "apic" else None
         self._time, self._steps = 0.0, 0
