@@ -20,7 +20,6 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-
 from flipbench import output
 
 ROOT = Path(__file__).resolve().parents[1]
