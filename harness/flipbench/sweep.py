@@ -203,21 +203,19 @@ def load_sweep(path: str | os.PathLike) -> Sweep:
 
 
 def solver_version(name: str) -> str:
-    """The version string of solver `name`, read without constructing a solver."""
+    """The version string of solver `name`, read without constructing a solver.
+
+    Raises ImportError (or the C++ module's own error) when the solver is not available.
+    """
     if name == "cpp":
-        from . import cpp_solver as module
+        from .cpp_solver import _core_module
 
-        holder: Any = module.CppSolver
-    elif name == "python":
-        import flipbench_numpy as module
+        return str(_core_module().version())
+    if name == "python":
+        from flipbench_numpy import NumpySolver
 
-        holder = module.NumpySolver
-    else:
-        raise ValueError(f"unknown solver {name!r}")
-    version = getattr(holder, "version", None)
-    if isinstance(version, str):
-        return version
-    return str(getattr(module, "__version__", "unknown"))  # `version` is an instance property
+        return str(NumpySolver.version)
+    raise ValueError(f"unknown solver {name!r}")
 
 
 def cache_key(point: Point, case_hash: str, version: str) -> str:

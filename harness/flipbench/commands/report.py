@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import sys
 
-from ..report.build import build_report
-from ..report.profiles import CASES, PROFILES
 from ..sweep import SweepError
 
 EXIT_BAD_INPUT = 2
@@ -27,6 +25,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from ..report.build import build_report  # matplotlib and friends: only when a report is made
+    from ..report.profiles import CASES, PROFILES
+
     if not CASES.is_dir():
         print(f"flipbench report: the case library {CASES} is missing (run from a source checkout)",
               file=sys.stderr)

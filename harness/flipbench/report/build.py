@@ -56,6 +56,7 @@ class ReportBuild:
         self.failed: list[str] = []
         self.headlines: list[str] = []
         self.timings: dict[str, float] = {}
+        self.load_at_start = metadata.load_now()
 
     # ----------------------------------------------------------------- driver
 
@@ -121,7 +122,8 @@ class ReportBuild:
             "(ci_coverage is the exact coverage, 95 % or more from 6 runs). Speed-up is the thesis's "
             "1 - t_adaptive/t_always with a bootstrap 95 % interval. Accuracy columns are the worst value "
             "over the first run's samples (max and p99 of rho/rho0 over fluid cells, max |volume drift|, "
-            "max divergence in units of U/h).")
+            "max divergence in units of U/h). The modes take different numbers of steps (the correction "
+            "changes velocities, hence the CFL step), so the cost per simulated second is given too.")
         results = []
         for spec in self._keep(self.profile.threshold):
             begin = time.perf_counter()
@@ -240,7 +242,8 @@ class ReportBuild:
         loaded = load_case(spec.case, overrides)
         self.cases_used.append((spec.case, tuple(overrides)))
         every = _common_step(spec.times) or loaded.case.time.output_every
-        run = TimedRun(loaded, spec.solver, None, sample_every=every, factory=self.factory, keep_positions=True)
+        run = TimedRun(loaded, spec.solver, 1, sample_every=every, factory=self.factory,  # not timed
+                       keep_positions=True)
         record = run.run()
         for t in spec.times:
             sample = min(record.samples, key=lambda s: abs(s.row["time"] - t))
@@ -250,7 +253,7 @@ class ReportBuild:
                               f"{title} ({spec.variant}, {len(sample.positions):,} particles)")
 
     def provenance_section(self) -> None:
-        info = metadata.collect(threads=None)
+        info = metadata.collect(threads=None, load_at_start=self.load_at_start)
         cores = (info.get("machine") or {}).get("cores")
         threads_note = (f"C++: the solver's default (OpenMP, up to {cores} cores); Python: 1 (NumPy); "
                         f"sweep points: {load_sweep(self.profile.sweep_file).threads} thread(s) each")
@@ -273,10 +276,12 @@ def speedup_rows(results: list[threshold.ThresholdResult]) -> list[dict]:
         for mode in ("adaptive", "adaptive local"):
             if mode not in r.modes:
                 continue
-            s = r.speedup(mode)
+            s, per_sim = r.speedup(mode), r.speedup(mode, per="sim_s")
             rows.append({"case": r.case_name, "solver": r.spec.solver, "variant": r.spec.variant,
                          "mode": mode, "always_ms": costs.get("always", math.nan), "mode_ms": costs[mode],
                          "speedup_pct": 100 * s.median, "ci95_low_pct": 100 * s.low, "ci95_high_pct": 100 * s.high,
+                         "speedup_per_sim_s_pct": 100 * per_sim.median,
+                         "per_sim_s_low_pct": 100 * per_sim.low, "per_sim_s_high_pct": 100 * per_sim.high,
                          "runs": s.n, "thesis_pct": 100 * threshold.THESIS_SPEEDUP})
     return rows
 

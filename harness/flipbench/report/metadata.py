@@ -8,6 +8,7 @@ cases the report ran and lays both out as tables.
 
 from __future__ import annotations
 
+import os
 from typing import Any, Iterable
 
 from .. import provenance
@@ -42,6 +43,8 @@ def machine_rows(info: dict[str, Any], threads_note: str) -> list[dict]:
         ("logical cores (usable)", f"{machine.get('cores')} ({machine.get('cores_usable')})"),
         ("threads used", threads_note),
         ("memory", _gib(machine.get("memory_bytes"))),
+        ("load average at start (1/5/15 min)", info.get("load_at_start")),
+        ("load average at end (1/5/15 min)", _load()),
         ("OS", machine.get("os")),
         ("python", (info.get("python") or {}).get("version")),
         ("timestamp (UTC)", info.get("timestamp")),
@@ -60,5 +63,20 @@ def _gib(value: Any) -> str | None:
     return None if not value else f"{value / 2**30:.1f} GiB"
 
 
-def collect(threads: int | None = None) -> dict[str, Any]:
-    return provenance.collect(threads)
+def _load() -> str | None:
+    """The machine's load average: timings from a shared machine are only as good as this says."""
+    try:
+        return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    except (AttributeError, OSError):
+        return None
+
+
+def collect(threads: int | None = None, load_at_start: str | None = None) -> dict[str, Any]:
+    info = provenance.collect(threads)
+    info["load_at_start"] = load_at_start
+    info["load_at_end"] = _load()
+    return info
+
+
+def load_now() -> str | None:
+    return _load()

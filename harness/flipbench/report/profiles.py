@@ -1,5 +1,9 @@
 """What `flipbench report` runs: the full profile (~10 min on 2 cores) and --quick (~2 min, CI).
 
+Threads: --quick runs the C++ solver on one thread (CI machines are small and
+shared, and OpenMP threads that wait for a descheduled sibling make steps 10x
+slower); the full profile uses the solver's default (every usable core).
+
 Each section lists specs for both solvers; the report keeps those whose
 solver is importable and says which it dropped. The Python solver runs
 smaller variants of the cases (said in the tables' `variant` column): it is
@@ -48,13 +52,14 @@ def _case(name: str) -> str:
     return str(CASES / name)
 
 
-def _stage_specs(steps: int) -> tuple[StageSpec, ...]:
+def _stage_specs(steps: int, cpp_threads: int | None) -> tuple[StageSpec, ...]:
     specs = []
     for solver, variants in (("cpp", {}), ("python", {"dense_blob": (BLOB_SMALL, "12^3 cells"),
                                                       "dam_break_2d": (DAM_QUARTER, "40x40x1 cells")})):
         for case in ("dense_blob", "dam_break_2d", "taylor_green_box"):
             overrides, variant = variants.get(case, ((), "as in the case file"))
-            specs.append(StageSpec(_case(case), solver, overrides, variant, steps=steps))
+            threads = cpp_threads if solver == "cpp" else None
+            specs.append(StageSpec(_case(case), solver, overrides, variant, steps=steps, threads=threads))
     return tuple(specs)
 
 
@@ -69,20 +74,24 @@ def quick() -> Profile:
     return Profile(
         name="quick",
         threshold=(
-            ThresholdSpec(_case("dense_blob"), "cpp", ("time.end=0.3",), "t <= 0.3 s", repeats=3),
-            ThresholdSpec(_case("dam_break_2d"), "cpp", ("time.end=0.1",), "t <= 0.1 s", repeats=3),
-            ThresholdSpec(_case("dense_blob"), "python", BLOB_SMALL + ("time.end=0.15",),
-                          "12^3 cells, t <= 0.15 s", repeats=3),
-            ThresholdSpec(_case("dam_break_2d"), "python", DAM_QUARTER + ("time.end=0.1",),
-                          "40x40x1 cells, t <= 0.1 s", repeats=3),
+            ThresholdSpec(_case("dense_blob"), "cpp", ("time.end=0.15",), "t <= 0.15 s, 1 thread",
+                          repeats=3, threads=1),
+            ThresholdSpec(_case("dam_break_2d"), "cpp", ("time.end=0.05",), "t <= 0.05 s, 1 thread",
+                          repeats=3, threads=1),
+            ThresholdSpec(_case("dense_blob"), "python", BLOB_SMALL + ("time.end=0.1",),
+                          "12^3 cells, t <= 0.1 s", repeats=3),
+            ThresholdSpec(_case("dam_break_2d"), "python", DAM_QUARTER + ("time.end=0.05",),
+                          "40x40x1 cells, t <= 0.05 s", repeats=3),
         ),
-        stages=_stage_specs(steps=8),
+        stages=_stage_specs(steps=8, cpp_threads=1),
         sweep_file=SWEEPS / "accuracy_vs_cost_quick.yaml",
         renders=(
             RenderSpec(_case("dense_blob"), "cpp", times=(0.0, 0.2, 0.4)),
             RenderSpec(_case("dam_break_2d"), "cpp", DAM_QUARTER, (0.0, 0.1, 0.2), "40x40x1 cells"),
         ) + PYTHON_RENDERS,
-        notes=("--quick: 3 repeats per mode (an order-statistic interval from 3 runs covers the "
+        notes=("--quick runs the C++ solver on 1 thread: on a small shared CI machine two OpenMP "
+               "threads mostly wait for each other.",
+               "--quick: 3 repeats per mode (an order-statistic interval from 3 runs covers the "
                "median with 75 % only: the table gives the coverage), short time windows, coarse sweep.",),
     )
 
@@ -91,14 +100,14 @@ def full() -> Profile:
     return Profile(
         name="full",
         threshold=(
-            ThresholdSpec(_case("dense_blob"), "cpp", ("time.end=1.0",), "t <= 1 s", repeats=7),
-            ThresholdSpec(_case("dam_break_2d"), "cpp", ("time.end=0.3",), "t <= 0.3 s", repeats=7),
-            ThresholdSpec(_case("dense_blob"), "python", BLOB_SMALL + ("time.end=0.5",),
-                          "12^3 cells, t <= 0.5 s", repeats=6),
-            ThresholdSpec(_case("dam_break_2d"), "python", DAM_QUARTER + ("time.end=0.3",),
-                          "40x40x1 cells, t <= 0.3 s", repeats=6),
+            ThresholdSpec(_case("dense_blob"), "cpp", ("time.end=0.5",), "t <= 0.5 s", repeats=6),
+            ThresholdSpec(_case("dam_break_2d"), "cpp", ("time.end=0.2",), "t <= 0.2 s", repeats=6),
+            ThresholdSpec(_case("dense_blob"), "python", BLOB_SMALL + ("time.end=0.3",),
+                          "12^3 cells, t <= 0.3 s", repeats=6),
+            ThresholdSpec(_case("dam_break_2d"), "python", DAM_QUARTER + ("time.end=0.2",),
+                          "40x40x1 cells, t <= 0.2 s", repeats=6),
         ),
-        stages=_stage_specs(steps=30),
+        stages=_stage_specs(steps=30, cpp_threads=None),
         sweep_file=SWEEPS / "accuracy_vs_cost.yaml",
         renders=(
             RenderSpec(_case("dense_blob"), "cpp", times=(0.0, 0.25, 0.5, 1.0)),

@@ -40,11 +40,15 @@ class StageResult:
     effects: tuple[str, ...]
     medians_ms: dict[str, float]  # only the stages that ran
     step_ms: float
+    dc_mode: str = "off"
 
     @property
     def expected_absent(self) -> list[str]:
-        """Stages whose enabling effect the case does not list."""
-        return [s for s in STAGES + OPTIONAL_STAGES if s in STAGE_EFFECT and STAGE_EFFECT[s] not in self.effects]
+        """Stages whose enabling effect the case does not list (and density correction in mode off)."""
+        absent = [s for s in STAGES + OPTIONAL_STAGES if s in STAGE_EFFECT and STAGE_EFFECT[s] not in self.effects]
+        if self.dc_mode == "off" and "density_correction" not in absent:
+            absent.append("density_correction")  # listed but off: never called either
+        return absent
 
     @property
     def absent(self) -> list[str]:
@@ -62,7 +66,7 @@ def run_stages(spec: StageSpec, factory: SolverFactory = make_solver) -> StageRe
     record = run.run()
     step_ms = float(np.median(record.total_ms[spec.warmup:] or record.total_ms))
     return StageResult(spec, loaded.case.name, tuple(loaded.case.effects),
-                       stage_medians_ms(record, spec.warmup), step_ms)
+                       stage_medians_ms(record, spec.warmup), step_ms, loaded.case.density_correction.mode)
 
 
 def table_rows(results: list[StageResult]) -> list[dict]:

@@ -59,6 +59,15 @@ class ModeRuns:
         return [float(np.mean(r.total_ms)) if r.total_ms else math.nan for r in self.records]
 
     @property
+    def run_costs_s_per_sim_s(self) -> list[float]:
+        """Wall seconds of step time per simulated second of each run (modes take different dt)."""
+        out = []
+        for r in self.records:
+            sim = r.steps[-1]["time"] if r.steps else 0.0
+            out.append(sum(r.total_ms) / 1e3 / sim if sim > 0 else math.nan)
+        return out
+
+    @property
     def sampled(self) -> RunRecord:
         return self.records[0]  # repeat 0 samples every output interval
 
@@ -71,10 +80,12 @@ class ThresholdResult:
     cells: tuple[int, int, int]
     modes: dict[str, ModeRuns]
 
-    def speedup(self, mode: str = "adaptive", against: str = "always") -> timing.Interval:
+    def speedup(self, mode: str = "adaptive", against: str = "always", per: str = "step") -> timing.Interval:
+        """1 - t_mode/t_against, per step (`per="step"`) or per simulated second (`per="sim_s"`)."""
         if mode not in self.modes or against not in self.modes:
             return timing.Interval(math.nan, math.nan, math.nan, 0, 0.0)
-        ratio = timing.ratio_interval(self.modes[mode].run_costs_ms, self.modes[against].run_costs_ms)
+        cost = (lambda m: m.run_costs_ms) if per == "step" else (lambda m: m.run_costs_s_per_sim_s)
+        ratio = timing.ratio_interval(cost(self.modes[mode]), cost(self.modes[against]))
         return timing.speedup(ratio)
 
 
@@ -115,6 +126,7 @@ def cost_rows(result: ThresholdResult) -> list[dict]:
     for mode, runs in result.modes.items():
         cost = timing.median_interval(runs.run_costs_ms)
         speed = result.speedup(mode) if mode.startswith("adaptive") else None
+        per_sim = timing.median_interval(runs.run_costs_s_per_sim_s)
         steps = [len(r.steps) for r in runs.records]
         rows.append({
             "case": result.case_name,
@@ -128,6 +140,7 @@ def cost_rows(result: ThresholdResult) -> list[dict]:
             "ci_coverage": cost.coverage,
             "runs": cost.n,
             "steps_per_run": int(np.median(steps)) if steps else 0,
+            "s_per_sim_s": per_sim.median,
             "dc_share": float(np.mean([r.triggered_share for r in runs.records])),
             "speedup_vs_always": speed.median if speed else math.nan,
             "speedup_low": speed.low if speed else math.nan,
@@ -162,11 +175,14 @@ def headline(result: ThresholdResult) -> str:
     if s.n == 0 or not math.isfinite(s.median):
         return f"{result.case_name} ({result.spec.solver}): no adaptive/always comparison."
     share = float(np.mean([r.triggered_share for r in result.modes["adaptive"].records]))
+    per_sim = result.speedup("adaptive", per="sim_s")
+    threads = "default threads" if result.spec.threads is None else f"{result.spec.threads} thread(s)"
     return (f"{result.case_name} on {result.spec.solver} ({result.particles:,} particles, "
-            f"{'x'.join(map(str, result.cells))} cells): adaptive is {100 * s.median:.1f} % faster than always "
-            f"(95 % interval {100 * s.low:.1f} to {100 * s.high:.1f} %, {s.n} interleaved runs each; "
-            f"the correction ran in {100 * share:.0f} % of steps); the thesis reports "
-            f"{100 * THESIS_SPEEDUP:.2f} %.")
+            f"{'x'.join(map(str, result.cells))} cells, {threads}): per step, adaptive is "
+            f"{100 * s.median:.1f} % faster than always (95 % interval {100 * s.low:.1f} to "
+            f"{100 * s.high:.1f} %, {s.n} interleaved runs each; the correction ran in {100 * share:.0f} % "
+            f"of steps); per simulated second {100 * per_sim.median:.1f} % ({100 * per_sim.low:.1f} to "
+            f"{100 * per_sim.high:.1f} %). The thesis reports {100 * THESIS_SPEEDUP:.2f} %.")
 
 
 # --------------------------------------------------------------------------- figures
