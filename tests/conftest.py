@@ -19,7 +19,9 @@ from flipbench.solver_api import CELL_AIR, CELL_FLUID, STAGES
 
 ROOT = Path(__file__).resolve().parents[1]
 DAM_BREAK_2D = ROOT / "cases" / "dam_break_2d" / "case.yaml"
-SMALL_DAM = ["domain.cells=[40,40,1]", "time.end=0.05"]
+#: A coarse, short dam break for tests; its reference checks are dropped (a 40 x 40 grid run
+#: for 0.05 s is not a validation run: tests/validation/ holds those).
+SMALL_DAM = ["domain.cells=[40,40,1]", "time.end=0.05", "checks.references={}"]
 
 
 class FakeSolver:

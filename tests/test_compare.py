@@ -119,7 +119,7 @@ def test_runs_without_a_common_time_exit_two(fake_run, twin, capsys):
 
 @pytest.mark.skipif(runner.solver_problem("cpp") is not None, reason=f"{runner.solver_problem('cpp')}")
 def test_cpp_and_python_agree_on_the_small_dam_break(tmp_path, capsys):
-    args = ["--set", "domain.cells=[40,40,1]", "--set", "time.end=0.1"]
+    args = ["--set", "domain.cells=[40,40,1]", "--set", "time.end=0.1", "--set", "checks.references={}"]
     assert main(["run", str(DAM_BREAK_2D), "--solver", "all", "--out", str(tmp_path), *args]) == 0
     runs = tmp_path / "dam_break_2d"
     code = main(["compare", str(runs / "cpp"), str(runs / "python"), "--out", str(tmp_path)])
