@@ -4,7 +4,8 @@
 
 Both solvers start from the same particles; each round steps both (the
 order alternates, so neither always runs on a warmer cache), timing each
-`step()` call from outside. Prints the median step time of each, their ratio
+`step()` call from outside, in wall and in process CPU time (the CPU time
+is the least disturbed by other processes on a shared machine). Prints the median step time of each, their ratio
 and the per-stage medians. A benchmark, not a test: timings on a shared
 machine are noisy, so read the ratio, not the absolute numbers.
 """
@@ -26,8 +27,10 @@ DEFAULT_SET = ["domain.cells=[12,12,12]"]  # ~14k particles in 12^3 cells
 
 
 def timed_step(solver) -> tuple[int, dict]:
-    begin = time.perf_counter_ns()
-    stats = solver.step()
+    """Wall ns of one step() call, and its stats with the process CPU ns added as `cpu_ns`."""
+    begin, cpu = time.perf_counter_ns(), time.process_time_ns()
+    stats = dict(solver.step())
+    stats["cpu_ns"] = time.process_time_ns() - cpu
     return time.perf_counter_ns() - begin, stats
 
 
@@ -68,15 +71,17 @@ def main(argv: list[str] | None = None) -> int:
     own = {name: float(np.median([s["total_ns"] for _, s in samples])) / 1e6 for name, samples in records.items()}
     staged = {name: float(np.median([sum(s["stage_ns"].values()) for _, s in samples])) / 1e6
               for name, samples in records.items()}
+    cpu = {name: float(np.median([s["cpu_ns"] for _, s in samples])) / 1e6 for name, samples in records.items()}
     print(f"case {case.name} {case.cells} cells, {particles.count} particles, {args.steps} timed steps each")
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
     for name, samples in records.items():
         stages = " ".join(f"{k}={v:.3f}" for k, v in stage_medians(samples).items())
         print(f"{name:>6}: median step() {wall[name]:.3f} ms, total_ns {own[name]:.3f} ms, "
-              f"sum of stages {staged[name]:.3f} ms  [{stages}]")
+              f"sum of stages {staged[name]:.3f} ms, CPU {cpu[name]:.3f} ms  [{stages}]")
     print("ratio python/cpp: " + ", ".join(
         f"{label} {numbers['python'] / numbers['cpp']:.1f}x"
-        for label, numbers in (("step() wall", wall), ("total_ns", own), ("sum of stages", staged))))
+        for label, numbers in (("step() wall", wall), ("total_ns", own), ("sum of stages", staged),
+                               ("CPU time", cpu))))
     return 0
 
 
