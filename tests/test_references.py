@@ -364,3 +364,32 @@ def test_interfoam_rows_are_info_only_and_zero_for_the_same_series(dam_case):
     assert all(r.rms < 1e-12 and r.points > 10 for r in rows)
     ahead = dam_break.interfoam_rows(dam_case, dam_run(lambda T: 1.05 + 1.2 * T), foam)
     assert ahead[0].bias == pytest.approx(0.05, abs=1e-9)
+
+
+# --------------------------------------------------------------------------- flipbench validate
+
+
+def _run_folder(tmp_path, case, metrics):
+    folder = tmp_path / case.name / "python"
+    folder.mkdir(parents=True)
+    (folder / "case.json").write_text(json.dumps(case.model_dump(mode="json", by_alias=True)))
+    metrics.to_csv(folder / "metrics.csv", index=False)
+    return folder
+
+
+def test_validate_exit_codes_follow_the_case_tolerances(dam_case, tmp_path, capsys):
+    front = through(data.martin_moyce_front(), "T", "Z")
+    height = through(data.martin_moyce_height(), "tau", "H")
+    good = _run_folder(tmp_path / "good", dam_case, dam_run(lambda T: front(T) + 0.1, height))
+    bad = _run_folder(tmp_path / "bad", dam_case, dam_run(lambda T: front(T) + 0.5, height))
+    case_file = str(ROOT / "cases" / "dam_break_2d")
+    assert main(["validate", case_file, "--solver", "python", "--run", str(good)]) == 0
+    assert (good / "validation.json").is_file() and (good / "validation.png").is_file()
+    stored = json.loads((good / "validation.json").read_text())
+    assert stored["passed"] is True and stored["time_shift"] is None
+    assert main(["validate", case_file, "--solver", "python", "--run", str(tmp_path / "bad")]) == 1
+    assert json.loads((bad / "validation.json").read_text())["passed"] is False
+    capsys.readouterr()
+    assert main(["validate", case_file, "--solver", "python", "--run", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no run folder" in err[0]
