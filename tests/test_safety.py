@@ -148,12 +148,38 @@ def test_base_pointing_at_a_system_file_is_refused_without_writing(tmp_path, bas
     assert _files_under(tmp_path) == ["variant", "variant/case.yaml"]
 
 
+SWEEP = """\
+sweep: 1
+name: {name}
+threads: 1
+studies:
+  - name: tiny
+    case: {case}
+    solvers: [python]
+    set: [time.max_steps=2]
+    axes:
+      transfer.scheme: [flip]
+"""
+
+
+@pytest.mark.xfail(strict=True, reason="sweep.py bug: the sweep file's `name` is not validated and "
+                   "`flipbench sweep` writes OUT/<name>/, so name: ../../x escapes --out (reported)")
+@pytest.mark.parametrize("name", ["../../escaped", "{tmp}/absolute_escaped"])
+def test_sweep_name_cannot_escape_the_output_folder(tmp_path, name):
+    (tmp_path / "work").mkdir()
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(SWEEP.format(name=name.format(tmp=tmp_path), case=TINY))
+    result = _flipbench(["sweep", str(sweep), "--out", "out", "--workers", "1", "--no-progress"],
+                        tmp_path / "work")
+    escaped = [p for p in _files_under(tmp_path) if not p.startswith(("work", "sweep.yaml"))]
+    assert escaped == [], escaped
+    assert result.returncode == 2 and "name" in result.stderr
+
+
 # --------------------------------------------------------------------------- solver bindings
 
 
 SOLVERS = ["cpp", "python"]
-#: The NumPy solver converts whatever it is given with np.array(dtype=float64): reported, not fixed yet.
-NUMPY_UNCHECKED = pytest.mark.xfail(strict=True, reason="NumpySolver does not validate particle arrays yet")
 
 
 def _tiny():
@@ -183,7 +209,7 @@ BAD_ARRAYS = {
 
 
 @pytest.mark.parametrize("bad", sorted(BAD_ARRAYS))
-@pytest.mark.parametrize("solver", ["cpp", pytest.param("python", marks=NUMPY_UNCHECKED)])
+@pytest.mark.parametrize("solver", SOLVERS)
 def test_solver_refuses_bad_particle_arrays_with_a_clear_error(solver, bad):
     case, good = _tiny()
     with pytest.raises((ValueError, TypeError)) as info:
