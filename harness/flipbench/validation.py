@@ -156,10 +156,11 @@ def _hydrostatic_panel(ax, case: Case, folder: Path) -> bool:
     fields, _, _ = output.read_image_vti(grid)
     fluid = fields["cell_type"] == 1
     h = case.cell_size
+    wet = fluid.any(axis=(0, 2))
     y = (np.arange(fluid.shape[1]) + 0.5) * h
-    p = np.where(fluid, fields["pressure"], np.nan)
-    ax.plot(np.nanmean(p, axis=(0, 2)), y, "o", label="this run (row mean over fluid cells)")
-    top = (hydrostatic._floor_columns(fields["cell_type"]).max() + 0.5) * h
+    p_sum = np.where(fluid, fields["pressure"], 0.0).sum(axis=(0, 2))
+    ax.plot(p_sum[wet] / fluid.sum(axis=(0, 2))[wet], y[wet], "o", label="this run (row mean over fluid cells)")
+    top = (hydrostatic.floor_columns(fields["cell_type"]).max() + 0.5) * h
     ax.plot(case.physics.density * abs(case.physics.gravity[1]) * (top - y[y < top]), y[y < top], "k--",
             label="rho0 |g| depth (p = 0 at the first air cell centre)")
     ax.set(xlabel="p [Pa]", ylabel="y [m]", title="hydrostatic pressure, final time")

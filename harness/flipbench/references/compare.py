@@ -93,4 +93,4 @@ def format_error_table(table: pd.DataFrame) -> str:
                        for a, b in zip(shown["window_start"], shown["window_end"])]
     shown["checked"] = ["yes" if c else "info" for c in shown["checked"]]
     columns = ["reference", "metric", "rms", "max", "bias", "points", "window", "units", "checked"]
-    return shown[columns].to_string(index=False, float_format=lambda v: f"{v:.4f}")
+    return shown[columns].to_string(index=False, float_format=lambda v: f"{v:.4g}")

@@ -30,7 +30,7 @@ def last_grid_file(folder: Path) -> Path | None:
     return files[-1] if files else None
 
 
-def _floor_columns(cell_type: np.ndarray) -> np.ndarray:
+def floor_columns(cell_type: np.ndarray) -> np.ndarray:
     """(nx, nz) number of contiguous FLUID cells from the floor up (j = 0 upwards)."""
     fluid = cell_type == CELL_FLUID
     dry = ~fluid
@@ -45,7 +45,7 @@ def hydrostatic_rows(case: Case, pressure: np.ndarray, cell_type: np.ndarray) ->
         return []
     h = case.cell_size
     rho_g = case.physics.density * abs(g[1])
-    columns = _floor_columns(np.asarray(cell_type))  # (nx, nz)
+    columns = floor_columns(np.asarray(cell_type))  # (nx, nz)
     j = np.arange(pressure.shape[1])[None, :, None]
     in_column = j < columns[:, None, :]
     y_centre = (j + 0.5) * h
