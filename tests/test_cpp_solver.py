@@ -214,3 +214,28 @@ def test_threads_setting_is_honoured_and_checked(solver):
     assert solver.threads == 1
     with pytest.raises(ValueError):
         solver.threads = 0
+
+
+DENSE_BLOB = DAM_BREAK_2D.parents[1] / "dense_blob" / "case.yaml"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["off", "always", "adaptive"])
+def test_dense_blob_runs_two_seconds_in_every_density_mode(mode):
+    """No NaN, exact particle count; with the correction on, the density ends under checks.density_max."""
+    case = load_case(DENSE_BLOB, [f"density_correction.mode={mode}"]).case
+    particles = seed_particles(case)
+    s = CppSolver(case, particles, threads=2)
+    taken = s.advance_to(2.0)
+    assert s.time == 2.0
+    assert len(s.positions) == particles.count
+    assert np.array_equal(np.sort(s.particle_ids), np.arange(particles.count))
+    assert np.isfinite(s.positions).all() and np.isfinite(s.velocities).all()
+    size = np.asarray(case.domain.size, dtype=np.float32)
+    assert (s.positions > 0).all() and (s.positions < size).all()
+    s.run_stage("density_estimate")  # the density of the final positions
+    final_max = float(s.density.max())
+    print(f"{mode}: {len(taken)} steps, correction ran in {sum(t['dc_triggered'] for t in taken)}, "
+          f"final max rho/rho0 {final_max:.3f}")
+    if mode != "off":
+        assert final_max < case.checks.density_max
