@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from flipbench import provenance
 from flipbench.cases import load_case
 from flipbench.seeding import seed_particles
@@ -31,7 +30,7 @@ def warmed_solver():
         if key not in built:
             try:
                 solver_version(name)
-            except Exception as exc:  # the C++ module is not built here
+            except Exception as exc:  # noqa: BLE001 - an unbuilt C++ module fails in more ways than ImportError
                 pytest.skip(f"solver {name} is not available: {exc}")
             case = load_case(case_dir, list(overrides)).case
             solver = make_solver(name, case, seed_particles(case))

@@ -38,7 +38,7 @@ def test_stage(benchmark, warmed_solver, solver_name, stage):
 
     benchmark.group = stage
     benchmark.extra_info.update({"solver": solver_name, "case": "dense_blob", "stage": stage,
-                                 "particles": int(len(solver.positions)),
+                                 "particles": len(solver.positions),
                                  "threads": getattr(solver, "threads", None)})
     benchmark.pedantic(run, rounds=ROUNDS[solver_name], warmup_rounds=2, iterations=1)
     benchmark.extra_info["stage_ns_median"] = float(np.median(own_ns))

@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
 from flipbench import render, timing
 from flipbench.report import pareto, stages, threshold
 from flipbench.report.build import build_report
@@ -283,13 +282,13 @@ def test_second_report_reuses_the_cached_sweep(tiny_report, tmp_path):
 
 def test_report_command_rejects_an_unknown_flag_with_exit_2():
     done = subprocess.run([sys.executable, "-m", "flipbench.cli", "report", "--fast"],
-                          capture_output=True, text=True, timeout=60)
+                          check=False, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "Traceback" not in done.stderr
 
 
 @pytest.mark.slow
 def test_quick_report_from_the_command_line(tmp_path):
     done = subprocess.run([sys.executable, "-m", "flipbench.cli", "report", "--quick", "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=900)
+                          check=False, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     assert (tmp_path / "index.html").exists() and (tmp_path / "threshold.csv").exists()

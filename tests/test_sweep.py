@@ -9,7 +9,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from flipbench.sweep import Point, SweepError, load_sweep, run_points, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -175,7 +174,7 @@ def test_sweep_command_rejects_a_bad_file_with_exit_2(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("sweep: 1\nstudies:\n  - case: nowhere\n")
     done = subprocess.run([sys.executable, "-m", "flipbench.cli", "sweep", str(bad), "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=60)
+                          check=False, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
 

@@ -52,7 +52,7 @@ def unavailable_reason() -> str | None:
     """None if an off-screen render works here, else one line saying why not."""
     try:
         done = subprocess.run([sys.executable, "-c", _PROBE], env=_environment(), capture_output=True,
-                              text=True, timeout=120)
+                              text=True, timeout=120, check=False)
     except (OSError, subprocess.TimeoutExpired) as exc:
         return f"the render probe did not finish: {exc}"
     if done.returncode == 0:

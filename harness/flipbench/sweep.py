@@ -33,9 +33,10 @@ import itertools
 import json
 import multiprocessing
 import os
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any
 
 import yaml
 
@@ -275,21 +276,21 @@ def _local_results(todo: list[PlannedPoint], point_fn: PointFn, workers: int) ->
         for planned in todo:
             try:
                 yield planned, point_fn(planned.point)
-            except Exception as exc:  # one broken point must not lose the others
+            except Exception as exc:  # noqa: BLE001 - one broken point must not lose the others
                 yield planned, exc
         return
     # spawn, not fork: the C++ solver's OpenMP runtime does not survive a fork.
     context = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = {pool.submit(point_fn, p.point): p for p in todo}
-        try:
-            for future in cf.as_completed(futures):
-                exc = future.exception()
-                yield futures[future], exc if exc is not None else future.result()
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    futures = {pool.submit(point_fn, p.point): p for p in todo}
+    try:
+        for future in cf.as_completed(futures):
+            exc = future.exception()
+            yield futures[future], exc if exc is not None else future.result()
+    except BaseException:  # Ctrl-C: drop the queue, do not wait for running points
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _dask_results(todo: list[PlannedPoint], point_fn: PointFn, scheduler: str) -> Iterator[tuple[PlannedPoint, Any]]:
@@ -309,13 +310,20 @@ def _dask_results(todo: list[PlannedPoint], point_fn: PointFn, scheduler: str) -
             planned = by_key[future.key]
             try:
                 yield planned, future.result()
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - one broken point must not lose the others
                 yield planned, exc
 
 
 def _progress(total: int, done: int, enabled: bool):
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                         TimeElapsedColumn(), TimeRemainingColumn(),

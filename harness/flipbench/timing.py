@@ -15,8 +15,9 @@ slow drift of the machine (other jobs, thermal state) hits all variants alike.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence, TypeVar
+from typing import TypeVar
 
 import numpy as np
 

@@ -13,17 +13,18 @@ import math
 import sys
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from .. import output, render
+from ..cases import load_case
 from ..solver_api import make_solver
 from ..sweep import Point, load_sweep, results_table, run_points, solver_version
 from . import metadata, pareto, stages, threshold
 from .document import Report
 from .profiles import Profile, RenderSpec
 from .runs import SolverFactory, TimedRun
-from ..cases import load_case
 
 EXIT_OK, EXIT_BROKEN = 0, 2
 SOLVERS = ("cpp", "python")
@@ -35,7 +36,7 @@ def available_solvers() -> dict[str, str]:
     for name in SOLVERS:
         try:
             found[name] = solver_version(name)
-        except Exception:  # an unbuilt C++ module raises ImportError or worse; the report says so
+        except Exception:  # noqa: BLE001, S112 - an unbuilt C++ module fails in many ways; the report says so
             continue
     return found
 
@@ -83,7 +84,7 @@ class ReportBuild:
         self.log(f"report: {title} ...")
         try:
             section()
-        except Exception as exc:  # one broken section must not lose the others
+        except Exception as exc:  # noqa: BLE001 - one broken section must not lose the others
             self.failed.append(title)
             self.report.note(f"This section failed: {type(exc).__name__}: {exc}".split("\n")[0])
             output.write_text(self.out / f"error-{len(self.failed)}.txt", traceback.format_exc())

@@ -9,7 +9,8 @@ cases the report ran and lays both out as tables.
 from __future__ import annotations
 
 import os
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 from .. import provenance
 from ..cases import load_case

@@ -163,10 +163,10 @@ def paragraph(study: Study) -> str:
     cheap, best = front.iloc[0], front.sort_values(study.error).iloc[0]
     base = baseline_of(study)
     setting = ", ".join(f"{a}={base[a]}" for a in study.axes)
-    parts = [f"In {study.name} (baseline {setting}; measured by {what}), the cheapest point on the Pareto front is "
-             f"{cheap['point']} at {cheap[COST]:.3g} s of wall time per simulated second with an error of "
-             f"{cheap[study.error]:.3g}; the most accurate is {best['point']} at {best[COST]:.3g} s/s "
-             f"with {best[study.error]:.3g}."]
+    parts = [(f"In {study.name} (baseline {setting}; measured by {what}), the cheapest point on the "
+              f"Pareto front is {cheap['point']} at {cheap[COST]:.3g} s of wall time per simulated second "
+              f"with an error of {cheap[study.error]:.3g}; the most accurate is {best['point']} at "
+              f"{best[COST]:.3g} s/s with {best[study.error]:.3g}.")]
     for _, r in study.frame.iloc[1:].iterrows():
         changed = [a for a in study.axes if r[a] != base[a]]
         if len(changed) != 1 or r["solver"] != base["solver"]:

@@ -8,8 +8,8 @@ import matplotlib
 
 matplotlib.use("Agg")  # reports run headless, in CI and on Dask workers
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 #: One colour per density-correction mode, the same in every figure.
 MODE_COLOURS = {"off": "#7f7f7f", "always": "#d62728", "adaptive": "#1f77b4", "adaptive local": "#2ca02c"}

@@ -89,10 +89,10 @@ def quick() -> Profile:
             RenderSpec(_case("dense_blob"), "cpp", times=(0.0, 0.2, 0.4)),
             RenderSpec(_case("dam_break_2d"), "cpp", DAM_QUARTER, (0.0, 0.1, 0.2), "40x40x1 cells"),
         ) + PYTHON_RENDERS,
-        notes=("--quick runs the C++ solver on 1 thread: on a small shared CI machine two OpenMP "
-               "threads mostly wait for each other.",
-               "--quick: 3 repeats per mode (an order-statistic interval from 3 runs covers the "
-               "median with 75 % only: the table gives the coverage), short time windows, coarse sweep.",),
+        notes=(("--quick runs the C++ solver on 1 thread: on a small shared CI machine two OpenMP "
+                "threads mostly wait for each other."),
+               ("--quick: 3 repeats per mode (an order-statistic interval from 3 runs covers the "
+                "median with 75 % only: the table gives the coverage), short time windows, coarse sweep.")),
     )
 
 

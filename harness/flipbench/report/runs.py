@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import math
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -169,7 +170,7 @@ def point_scalars(loaded: LoadedCase, summary: dict, frame, steps, errors: dict[
         "case_hash": loaded.hash,
         "solver_version": (summary.get("solver") or {}).get("version"),
         "particles": int(frame["particles"].iloc[0]) if len(frame) else 0,
-        "steps": int(len(steps)),
+        "steps": len(steps),
         "sim_time": sim_time,
         "wall_s_per_sim_s": step_s / sim_time if sim_time > 0 else math.nan,
         "ms_per_step_median": float(steps["total_ms"].median()) if len(steps) else math.nan,

@@ -107,7 +107,7 @@ def run_threshold(spec: ThresholdSpec, factory: SolverFactory = make_solver,
         timed = {m: TimedRun(runs[m].loaded, spec.solver, spec.threads,
                              None if repeat == 0 else 2 * base.case.time.end + 1.0, factory)
                  for m in order}
-        particles = int(len(next(iter(timed.values())).solver.positions))
+        particles = len(next(iter(timed.values())).solver.positions)
         while not all(t.finished for t in timed.values()):
             for mode in order:
                 if not timed[mode].finished:
@@ -169,6 +169,12 @@ def accuracy_rows(result: ThresholdResult) -> list[dict]:
     return rows
 
 
+def threads_text(solver: str, threads: int | None) -> str:
+    if solver == "python":
+        return "NumPy, 1 thread"
+    return "the solver's default threads" if threads is None else f"{threads} thread{'s' * (threads > 1)}"
+
+
 def headline(result: ThresholdResult) -> str:
     """One sentence: adaptive vs always for this case and solver, next to the thesis's number."""
     s = result.speedup("adaptive")
@@ -176,7 +182,7 @@ def headline(result: ThresholdResult) -> str:
         return f"{result.case_name} ({result.spec.solver}): no adaptive/always comparison."
     share = float(np.mean([r.triggered_share for r in result.modes["adaptive"].records]))
     per_sim = result.speedup("adaptive", per="sim_s")
-    threads = "default threads" if result.spec.threads is None else f"{result.spec.threads} thread(s)"
+    threads = threads_text(result.spec.solver, result.spec.threads)
     return (f"{result.case_name} on {result.spec.solver} ({result.particles:,} particles, "
             f"{'x'.join(map(str, result.cells))} cells, {threads}): per step, adaptive is "
             f"{100 * s.median:.1f} % faster than always (95 % interval {100 * s.low:.1f} to "
