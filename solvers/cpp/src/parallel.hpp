@@ -13,11 +13,15 @@ constexpr std::size_t kReductionBlock = 4096;
 // costs a barrier, which is dear on a busy 2-core machine.
 constexpr std::size_t kMinParallelItems = 16384;
 
+// Dynamic chunks (16 per thread): on a shared machine a descheduled thread then
+// holds back one chunk, not half the loop. Iterations are independent, so the
+// result does not depend on which thread runs which chunk.
 template <typename Body>
 void parallel_for(std::size_t n, int threads, Body body, std::size_t min_parallel = kMinParallelItems) {
   const long count = static_cast<long>(n);
   const bool parallel = threads > 1 && n >= min_parallel;
-#pragma omp parallel for num_threads(threads) schedule(static) if (parallel)
+  const long chunk = std::max(1L, count / (16L * std::max(1, threads)));
+#pragma omp parallel for num_threads(threads) schedule(dynamic, chunk) if (parallel)
   for (long i = 0; i < count; ++i) body(static_cast<std::size_t>(i));
 }
 
@@ -28,24 +32,13 @@ void parallel_planes(int planes, std::size_t plane_items, int threads, Body body
   parallel_for(std::size_t(planes), threads, [&](std::size_t k) { body(int(k)); }, min_planes);
 }
 
-// Calls body(begin, end) on contiguous chunks, one per thread.
-template <typename Body>
-void parallel_chunks(std::size_t n, int threads, Body body) {
-  const int chunks = std::max(1, threads);
-#pragma omp parallel for num_threads(threads) schedule(static, 1) if (threads > 1)
-  for (int c = 0; c < chunks; ++c) {
-    const std::size_t begin = n * c / chunks, end = n * (c + 1) / chunks;
-    body(begin, end);
-  }
-}
-
 // Sum of term(i) over [0, n), bit-identical for any thread count.
 template <typename Term>
 double deterministic_sum(std::size_t n, int threads, Term term) {
   const std::size_t blocks = (n + kReductionBlock - 1) / kReductionBlock;
   std::vector<double> partial(blocks, 0.0);
   const long block_count = static_cast<long>(blocks);
-#pragma omp parallel for num_threads(threads) schedule(static) if (block_count > 1 && threads > 1)
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1) if (block_count > 1 && threads > 1)
   for (long b = 0; b < block_count; ++b) {
     const std::size_t begin = std::size_t(b) * kReductionBlock;
     const std::size_t end = std::min(n, begin + kReductionBlock);
@@ -63,7 +56,7 @@ double parallel_max(std::size_t n, int threads, Term term) {
   const std::size_t blocks = (n + kReductionBlock - 1) / kReductionBlock;
   std::vector<double> partial(blocks, 0.0);
   const long block_count = static_cast<long>(blocks);
-#pragma omp parallel for num_threads(threads) schedule(static) if (block_count > 1 && threads > 1)
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1) if (block_count > 1 && threads > 1)
   for (long b = 0; b < block_count; ++b) {
     const std::size_t begin = std::size_t(b) * kReductionBlock;
     const std::size_t end = std::min(n, begin + kReductionBlock);

@@ -37,10 +37,12 @@ void compute_keys(State& s) {
 void compute_destinations(State& s) {
   CellSort& sort = s.sort;
   const std::size_t keys = s.cells.size(), n = s.particles.count;
-  const int chunks = std::max(1, s.threads);
+  // A fixed chunk count (not one per thread): the stable order never depends on
+  // the thread count, and dynamic scheduling tolerates a descheduled thread.
+  const int chunks = n >= 65536 ? 4 : 1;
   sort.histogram.assign(keys * chunks, 0);
-  // Chunk c covers [n*c/chunks, n*(c+1)/chunks), the same split as parallel_chunks.
-#pragma omp parallel for num_threads(chunks) schedule(static, 1) if (chunks > 1)
+  // Chunk c covers [n*c/chunks, n*(c+1)/chunks).
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (chunks > 1 && s.threads > 1)
   for (int c = 0; c < chunks; ++c) {
     std::uint32_t* hist = sort.histogram.data() + std::size_t(c) * keys;
     for (std::size_t q = n * c / chunks; q < n * (c + 1) / chunks; ++q) ++hist[sort.key[q]];
@@ -56,7 +58,7 @@ void compute_destinations(State& s) {
     }
   }
   sort.bucket_start[keys] = running;
-#pragma omp parallel for num_threads(chunks) schedule(static, 1) if (chunks > 1)
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (chunks > 1 && s.threads > 1)
   for (int c = 0; c < chunks; ++c) {
     std::uint32_t* offset = sort.histogram.data() + std::size_t(c) * keys;
     for (std::size_t q = n * c / chunks; q < n * (c + 1) / chunks; ++q)
