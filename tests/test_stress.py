@@ -190,7 +190,7 @@ def _solver_case_params():
             yield pytest.param(solver, name, marks=marks, id=f"{solver}-{name}")
 
 
-@pytest.mark.parametrize("solver, name", _solver_case_params())
+@pytest.mark.parametrize("solver, name", list(_solver_case_params()))
 def test_stress_case_keeps_every_invariant_at_every_step(solver, name):
     case = _case(name)
     particles = seed_particles(case)
