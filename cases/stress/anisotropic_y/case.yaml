@@ -18,5 +18,5 @@ output: {particles: false, grid: false}
 solvers: [cpp, python]
 checks:
   particle_count: exact
-  volume_drift_max: 1.0
+  volume_drift_max: 0.05          # measured 0 (a column falling in a tube keeps its volume)
   energy_growth_max: 0.01

@@ -18,5 +18,5 @@ output: {particles: false, grid: false}
 solvers: [cpp, python]
 checks:
   particle_count: exact
-  volume_drift_max: 1.0
+  volume_drift_max: 0.01          # one particle's weights always sum to one cell volume
   energy_growth_max: 0.01
