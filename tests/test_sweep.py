@@ -186,3 +186,21 @@ def test_cached_record_names_case_hash_solver_and_version(tmp_path):
     stored = json.loads((tmp_path / "out" / "points" / f"{record['key']}.json").read_text())
     assert stored["solver_version"] == "cpp-test-1" and len(stored["case_hash"]) == 64
     assert stored["point"]["overrides"] == list(points[0].overrides)
+
+
+def test_sweep_command_runs_real_points_and_resumes_from_the_cache(tmp_path):
+    sweep = tmp_path / "cli.yaml"
+    sweep.write_text(f"sweep: 1\nname: cli\nstudies:\n  - case: {CASE}\n    solvers: [python]\n"
+                     "    set: [domain.refine=0.25, time.end=0.02]\n    axes:\n      transfer.scheme: [flip, pic]\n")
+    command = [sys.executable, "-m", "flipbench.cli", "sweep", str(sweep), "--out", str(tmp_path / "out"),
+               "--workers", "1", "--no-progress"]
+    first = subprocess.run(command, check=False, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    assert "2 points: 2 run, 0 from the cache, 0 failed" in first.stdout
+    again = subprocess.run(command, check=False, capture_output=True, text=True, timeout=300)
+    assert "2 points: 0 run, 2 from the cache, 0 failed" in again.stdout
+    import pandas as pd
+
+    table = pd.read_csv(tmp_path / "out" / "cli" / "results.csv")
+    assert table["transfer.scheme"].tolist() == ["flip", "pic"]
+    assert (table["steps"] > 0).all() and table["err_ritter_front"].notna().all()

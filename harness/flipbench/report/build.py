@@ -31,7 +31,7 @@ SOLVERS = ("cpp", "python")
 
 
 def available_solvers() -> dict[str, str]:
-    """Solver -> version for every solver that imports here; -> None-free reasons go to `missing`."""
+    """Solver -> version, for every solver that can be imported here."""
     found = {}
     for name in SOLVERS:
         try:
@@ -256,8 +256,10 @@ class ReportBuild:
     def provenance_section(self) -> None:
         info = metadata.collect(threads=None, load_at_start=self.load_at_start)
         cores = (info.get("machine") or {}).get("cores")
-        threads_note = (f"C++: the solver's default (OpenMP, up to {cores} cores); Python: 1 (NumPy); "
-                        f"sweep points: {load_sweep(self.profile.sweep_file).threads} thread(s) each")
+        cpp = sorted({threshold.threads_text("cpp", s.threads) for s in self.profile.threshold + self.profile.stages
+                      if s.solver == "cpp"})
+        threads_note = (f"C++ timings: {', '.join(cpp)} (default = OpenMP on all {cores} cores); Python: 1 (NumPy); "
+                        f"sweep points: {load_sweep(self.profile.sweep_file).threads} thread(s) each; renders: 1")
         self.report.table("machine", "Machine, commit and build", metadata.machine_rows(info, threads_note))
         self.report.table("cases_used", "Cases run (resolved hash, seed, source files)",
                           metadata.case_rows(self.cases_used))

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from .. import output
@@ -146,8 +147,7 @@ class Report:
     def _html_table(self, table: Table) -> str:
         head = "".join(f"<th>{html.escape(str(c))}</th>" for c in table.frame.columns)
         rows = "".join(
-            "<tr>" + "".join(f"<td>{html.escape(format_cell(v))}</td>" for v in row) + "</tr>"
-            for row in table.frame.itertuples(index=False)
+            "<tr>" + "".join(_html_cell(v) for v in row) + "</tr>" for row in table.frame.itertuples(index=False)
         )
         note = f'<p class="tablenote">{html.escape(table.note)}</p>' if table.note else ""
         link = f'<a href="{html.escape(table.name)}.csv">{html.escape(table.name)}.csv</a>'
@@ -164,6 +164,13 @@ class Report:
     def write(self) -> None:
         output.write_text(self.folder / "report.md", self.markdown())
         output.write_text(self.folder / "index.html", self.html())
+
+
+def _html_cell(value: Any) -> str:
+    """Numbers right-aligned (the default), text left-aligned."""
+    numeric = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    text = html.escape(format_cell(value))
+    return f"<td>{text}</td>" if numeric else f'<td class="t">{text}</td>'
 
 
 def _markdown_table(table: Table) -> list[str]:
@@ -192,7 +199,7 @@ table {{ border-collapse: collapse; margin: .5em 0 1em; font-size: 90%; }}
 th, td {{ border: 1px solid #bbb; padding: .25em .6em; text-align: right; white-space: nowrap; }}
 .wide {{ overflow-x: auto; }}
 th {{ background: #eef2f6; }}
-td:first-child, th:first-child {{ text-align: left; }}
+td:first-child, th:first-child, td.t {{ text-align: left; }}
 tbody tr:nth-child(even) {{ background: #f8f9fa; }}
 figure {{ margin: 1em 0; }}
 figure img {{ max-width: 100%; border: 1px solid #ddd; }}

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from .. import metrics
 from ..cases import LoadedCase, load_case
@@ -151,8 +152,6 @@ def measure_point(case_path: str, solver: str, overrides: list[str], threads: in
         result = run_case(loaded, solver, tmp, threads=threads)
         if result.status != "completed":
             raise RuntimeError(f"{loaded.case.name} on {solver} {result.status}: {result.error}")
-        import pandas as pd
-
         folder = result.folder
         frame = pd.read_csv(folder / "metrics.csv")
         steps = pd.read_csv(folder / "steps.csv")

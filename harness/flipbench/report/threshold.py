@@ -184,11 +184,11 @@ def headline(result: ThresholdResult) -> str:
     per_sim = result.speedup("adaptive", per="sim_s")
     threads = threads_text(result.spec.solver, result.spec.threads)
     return (f"{result.case_name} on {result.spec.solver} ({result.particles:,} particles, "
-            f"{'x'.join(map(str, result.cells))} cells, {threads}): per step, adaptive is "
-            f"{100 * s.median:.1f} % faster than always (95 % interval {100 * s.low:.1f} to "
-            f"{100 * s.high:.1f} %, {s.n} interleaved runs each; the correction ran in {100 * share:.0f} % "
-            f"of steps); per simulated second {100 * per_sim.median:.1f} % ({100 * per_sim.low:.1f} to "
-            f"{100 * per_sim.high:.1f} %). The thesis reports {100 * THESIS_SPEEDUP:.2f} %.")
+            f"{'x'.join(map(str, result.cells))} cells, {threads}): speed-up of adaptive over always "
+            f"(1 - t_adaptive/t_always) per step {100 * s.median:+.1f} % (95 % interval {100 * s.low:+.1f} to "
+            f"{100 * s.high:+.1f} %, {s.n} interleaved runs each; the correction ran in {100 * share:.0f} % "
+            f"of adaptive steps), per simulated second {100 * per_sim.median:+.1f} % ({100 * per_sim.low:+.1f} "
+            f"to {100 * per_sim.high:+.1f} %). The thesis reports +{100 * THESIS_SPEEDUP:.2f} %.")
 
 
 # --------------------------------------------------------------------------- figures
