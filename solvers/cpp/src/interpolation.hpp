@@ -1,6 +1,7 @@
 #pragma once
 // The one weight definition of docs/method.md: g = x/h - o, i0 = floor(g),
 // f = g - i0, nodes i0 and i0+1 clamped into the array (mirror at walls).
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 
@@ -22,9 +23,9 @@ inline AxisWeight axis_weight(float x_over_h, float offset, int nodes) {
   // floor(g) for g >= -1 by truncation: std::floor is a libm call without SSE4.1.
   int i0 = static_cast<int>(g + 1.0f) - 1;
   const float f = g - float(i0);
-  int i1 = i0 + 1;
-  i0 = i0 < 0 ? 0 : (i0 >= nodes ? nodes - 1 : i0);
-  i1 = i1 < 0 ? 0 : (i1 >= nodes ? nodes - 1 : i1);
+  // i0 lies in [-1, nodes] and i1 = i0 + 1 in [0, nodes + 1]: three one-sided clamps.
+  const int i1 = std::min(i0 + 1, nodes - 1);
+  i0 = std::min(std::max(i0, 0), nodes - 1);
   return {i0, i1, f};
 }
 
