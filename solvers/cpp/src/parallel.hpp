@@ -11,7 +11,7 @@ constexpr std::size_t kReductionBlock = 4096;
 
 // Loops shorter than `min_parallel` run on the calling thread: a parallel region
 // costs a barrier, which is dear on a busy 2-core machine.
-constexpr std::size_t kMinParallelItems = 16384;
+constexpr std::size_t kMinParallelItems = 65536;
 
 // Dynamic chunks (16 per thread): on a shared machine a descheduled thread then
 // holds back one chunk, not half the loop. Iterations are independent, so the
