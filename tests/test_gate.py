@@ -97,7 +97,7 @@ def test_every_stress_entry_gates_stability_and_every_stress_case_is_in_the_suit
 # --------------------------------------------------------------------------- the command, fake solver
 
 
-ENTRY = "stress_tiny_grid"
+ENTRY = "stress_single_particle"  # the fake solver keeps its invariants (a ballistic fall)
 
 
 @pytest.fixture

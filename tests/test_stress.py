@@ -164,6 +164,15 @@ def test_checker_flags_a_step_above_the_cfl_limit_or_not_a_number(dt, cfl_dt):
     assert [v.check for v in stability.check_run(case, states, steps)] == ["cfl"]
 
 
+def test_checker_recomputes_the_cfl_limit_instead_of_trusting_the_solver():
+    case = _case("tiny_grid")  # h = 1 cm, cfl = 1: at 1 m/s the limit is 10 ms
+    states, steps = _clean_tables(case)
+    steps["max_speed"] = 1.0
+    steps.loc[1, ["dt", "cfl_dt"]] = [0.015, 0.02]  # the solver claims 20 ms is allowed
+    found = stability.check_run(case, states, steps)
+    assert [v.check for v in found] == ["cfl"] and found[0].limit == pytest.approx(0.01)
+
+
 def test_checker_accepts_dt_equal_to_an_infinite_cfl_limit():
     case = _case("empty_domain")
     states, steps = _clean_tables(case)

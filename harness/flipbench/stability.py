@@ -10,7 +10,9 @@ A run is stable when, at every recorded state and step,
 - total kinetic + potential energy never exceeds its initial value by more
   than `checks.energy_growth_max` (1 % when the case does not say);
 - |V(t)/V(0) - 1| stays within `checks.volume_drift_max` (when given);
-- dt is positive and never above the CFL limit cfl*h/max|v| of its step.
+- dt is positive and never above the CFL limit cfl*h/max|v| of its step
+  (the solver's reported `cfl_dt`, and the limit recomputed here from
+  max|v|: in `watch` from the particle velocities the step started from).
 
 Every quantity comes from the one definition in metrics.py (particle
 counts, particles outside, energies, volume drift) and checks.py (energy
@@ -36,8 +38,8 @@ from .seeding import seed_particles
 
 #: Energy growth bound when the case's checks give none (DESIGN.md: "bounded by its initial total").
 DEFAULT_ENERGY_GROWTH = 0.01
-#: Relative slack on dt <= cfl_dt: both are computed in floating point from the same max|v|.
-CFL_SLACK = 1e-9
+#: Relative slack on dt <= the CFL limit: float32 velocities, the limit recomputed in float64.
+CFL_SLACK = 1e-6
 
 
 @dataclass(frozen=True)
@@ -94,14 +96,23 @@ def _state_violations(case: Case, metrics_frame: pd.DataFrame, expected: int) ->
     return out
 
 
-def _step_violations(steps_frame: pd.DataFrame) -> list[Violation]:
+def cfl_limit(case: Case, speed: float) -> float:
+    """cfl * h / max|v| [s], the largest step the CFL condition allows (infinite at rest)."""
+    return case.time.cfl * case.cell_size / speed if speed > 0 else math.inf
+
+
+def _step_violations(case: Case, steps_frame: pd.DataFrame) -> list[Violation]:
+    """dt > 0 and dt <= the CFL limit, both as the solver reported it (cfl_dt) and as
+    recomputed here from the max|v| of the step (so a wrong cfl_dt cannot hide a big step)."""
     out: list[Violation] = []
     for _, row in steps_frame.iterrows():
-        dt, cfl_dt = float(row["dt"]), float(row["cfl_dt"])
+        dt, reported = float(row["dt"]), float(row["cfl_dt"])
+        speed = float(row["max_speed"]) if "max_speed" in row else math.nan
+        limit = min(reported, cfl_limit(case, speed)) if math.isfinite(speed) else reported
         if not (dt > 0 and math.isfinite(dt)):
-            out.append(_violation("cfl", row, dt, cfl_dt, f"dt = {dt!r} is not a positive number"))
-        elif math.isnan(cfl_dt) or dt > cfl_dt * (1 + CFL_SLACK):
-            out.append(_violation("cfl", row, dt, cfl_dt, f"dt = {dt:.6g} s above the CFL limit {cfl_dt:.6g} s"))
+            out.append(_violation("cfl", row, dt, limit, f"dt = {dt!r} is not a positive number"))
+        elif math.isnan(limit) or dt > limit * (1 + CFL_SLACK):
+            out.append(_violation("cfl", row, dt, limit, f"dt = {dt:.6g} s above the CFL limit {limit:.6g} s"))
     return out
 
 
@@ -115,7 +126,7 @@ def check_run(case: Case, metrics_frame: pd.DataFrame, steps_frame: pd.DataFrame
     expected = seed_particles(case).count if expected_particles is None else expected_particles
     if metrics_frame.empty:
         return [Violation("finite", 0, 0.0, math.nan, 0, "the run recorded no state")]
-    found = _state_violations(case, metrics_frame, expected) + _step_violations(steps_frame)
+    found = _state_violations(case, metrics_frame, expected) + _step_violations(case, steps_frame)
     return sorted(found, key=lambda v: (v.time, v.step))
 
 
@@ -153,11 +164,12 @@ def watch(solver: Any, case: Case, steps: int, expected_particles: int) -> Watch
         if index > 0:
             if solver.time >= case.time.end - 1e-12:
                 break
-            step_rows.append(step_row(solver.step()))
+            speed = metrics.max_speed(views.velocities)  # of the state the step starts from
+            step_rows.append({**step_row(solver.step()), "max_speed": speed})
             views = metrics.Views.of(solver)
         measured = metrics.measure(case, views, initial_volume, after_step=index > 0).row
         initial_volume = measured["volume"] if initial_volume is None else initial_volume
         states.append({"time": solver.time, "step": solver.steps, **measured})
     frame = pd.DataFrame(states)
-    steps_frame = pd.DataFrame(step_rows, columns=["step", "time", "dt", "cfl_dt"] if not step_rows else None)
+    steps_frame = pd.DataFrame(step_rows, columns=None if step_rows else ["step", "time", "dt", "cfl_dt"])
     return Watched(frame, steps_frame, check_run(case, frame, steps_frame, expected_particles))
