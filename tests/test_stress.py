@@ -101,14 +101,13 @@ def test_dt_case_allows_a_step_far_above_the_cfl_limit():
     assert case.time.output_every >= case.time.dt_max  # so only the CFL condition limits dt
 
 
-def test_jet_is_fast_and_reaches_the_wall_within_its_steps():
+def test_jet_is_fast_and_hits_a_solid_wall_within_its_steps():
     case = _case("jet_into_wall")
-    (shape,) = case.fluid
-    speed = shape.velocity[0]
-    gap = case.domain.size[0] - shape.box.max[0]
-    steps_to_wall = gap / (case.time.cfl * case.cell_size)  # one cell per CFL step at this speed
-    assert speed * case.time.dt_max > case.cell_size  # dt_max alone would skip cells
-    assert steps_to_wall < case.time.max_steps
+    (shape,), (wall,) = case.fluid, case.obstacles
+    assert shape.velocity[0] * case.time.dt_max > case.cell_size  # dt_max alone would skip cells
+    assert shape.box.min[1] < wall.max[1] and wall.min[1] < shape.box.max[1]  # the wall is in its path
+    gap_cells = (wall.min[0] - shape.box.max[0]) / case.cell_size  # one cell per CFL step
+    assert gap_cells < case.time.max_steps / 2
 
 
 # --------------------------------------------------------------------------- the checker itself
@@ -207,3 +206,13 @@ def test_stress_case_keeps_every_invariant_at_every_step(solver, name):
                               case.time.max_steps, particles.count)
     assert len(watched.steps) == case.time.max_steps
     assert watched.violations == [], "\n".join(map(str, watched.violations[:10]))
+
+
+@pytest.mark.parametrize("solver", ["cpp", "python"])
+def test_dt_far_above_cfl_is_clamped_to_exactly_the_cfl_step(solver):
+    case = _case("dt_above_cfl")
+    particles = seed_particles(case)
+    watched = stability.watch(make_solver(solver, case, particles, threads=1), case, 10, particles.count)
+    limits = [stability.cfl_limit(case, speed) for speed in watched.steps["max_speed"]]
+    assert np.allclose(watched.steps["dt"], limits, rtol=1e-5), "the step is not the CFL step"
+    assert watched.steps["dt"].max() < case.time.dt_max / 100
