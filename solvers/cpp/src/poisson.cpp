@@ -11,8 +11,9 @@ namespace {
 constexpr double kMicTau = 0.97;     // docs/method.md
 constexpr double kMicSafety = 0.25;  // sigma: fall back to the plain diagonal below this
 // Below this many unknowns the vector operations run on one thread: a CG
-// iteration has several barriers, which cost more than they save on small systems.
-constexpr std::size_t kParallelUnknowns = 65536;
+// iteration has ~8 barriers around work the serial MIC(0) sweeps dominate, so
+// threads gain little and lose a lot when the machine is shared.
+constexpr std::size_t kParallelUnknowns = std::size_t(1) << 18;
 
 void multiply(const PoissonWorkspace& ws, const std::vector<double>& in, std::vector<double>& out, int threads) {
   const std::int32_t* nb = ws.neighbours.data();
