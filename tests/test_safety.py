@@ -226,6 +226,35 @@ def test_solver_accepts_the_harness_particles(solver):
     assert np.all(np.isfinite(solver.positions))
 
 
+STRIDED = {
+    "reversed_rows": lambda a: a[::-1],
+    "fortran_order": np.asfortranarray,
+    "every_other_column": lambda a: np.repeat(a, 2, axis=1)[:, ::2],
+}
+
+
+@pytest.mark.parametrize("layout", sorted(STRIDED))
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_solver_reads_non_contiguous_arrays_by_their_strides(solver, layout):
+    case, good = _tiny()
+    x, v = STRIDED[layout](good.positions), STRIDED[layout](good.velocities)
+    built = make_solver(solver, case, Particles(x, v))
+    ids = np.asarray(built.particle_ids)
+    np.testing.assert_array_equal(np.asarray(built.positions, dtype=np.float32), x[ids])
+    np.testing.assert_array_equal(np.asarray(built.velocities, dtype=np.float32), v[ids])
+
+
+@pytest.mark.parametrize("view", ["positions", "velocities", "u", "cell_type"])
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_solver_views_cannot_be_written_through(solver, view):
+    case, good = _tiny()
+    built = make_solver(solver, case, good)
+    built.step()
+    array = getattr(built, view)
+    with pytest.raises(ValueError, match="read-only"):
+        array[(0,) * array.ndim] = 1
+
+
 def test_memory_limit_override_is_respected_before_anything_runs(tmp_path):
     env = {**os.environ, "FLIPBENCH_MEMORY_LIMIT": "1000"}  # 1 kB: every real case is too big
     result = subprocess.run([sys.executable, "-m", "flipbench.cli", "run", str(TANK), "--out", "out"],
