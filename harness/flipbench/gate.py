@@ -69,10 +69,15 @@ class Entry:
     stress: bool = False
 
     def load(self, extra: Iterable[str] = ()) -> LoadedCase:
-        extra = list(extra)
-        if extra:
-            load_case(ROOT / self.case, extra)  # so a bad --set is reported as the user numbered it
-        return load_case(ROOT / self.case, [*self.overrides, *extra, f"name={self.name}"])
+        return _load(self.case, [*self.overrides, f"name={self.name}"], list(extra))
+
+
+def _load(case: str, fixed: list[str], extra: list[str]) -> LoadedCase:
+    """The suite's case with its fixed overrides, then the user's --set ones (validated alone
+    first, so that a bad --set is reported with the number the user gave it)."""
+    if extra:
+        load_case(ROOT / case, extra)
+    return load_case(ROOT / case, [*fixed, *extra])
 
 
 @dataclass(frozen=True)
@@ -85,7 +90,12 @@ class TimingPair:
     numerator: tuple[str, ...]
     denominator: tuple[str, ...]
     steps: int
-    warmup: int = 2
+    warmup: int = 3
+
+    def variants(self, extra: Iterable[str] = ()) -> dict[str, LoadedCase]:
+        """{"numerator": case, "denominator": case} with the user's --set applied to both."""
+        return {label: _load(self.case, [*self.overrides, *sets], list(extra))
+                for label, sets in (("numerator", self.numerator), ("denominator", self.denominator))}
 
 
 STRESS = tuple(
@@ -104,10 +114,13 @@ MAIN = (
     Entry("hydrostatic_tank", "cases/hydrostatic_tank/case.yaml", ("time.end=0.1", *QUIET)),
 )
 SUITE = STRESS + MAIN
-TIMING = (
+TIMING = (  # the thesis's comparison, and what the density correction costs at all
     TimingPair("dense_blob_adaptive_over_always", "cases/dense_blob/case.yaml",
                ("domain.refine=0.6",), ("density_correction.mode=adaptive",),
-               ("density_correction.mode=always",), steps=12),
+               ("density_correction.mode=always",), steps=30),
+    TimingPair("dense_blob_always_over_off", "cases/dense_blob/case.yaml",
+               ("domain.refine=0.6",), ("density_correction.mode=always",),
+               ("density_correction.mode=off",), steps=30),
 )
 
 
@@ -255,10 +268,16 @@ def select(names: Iterable[str] = ()) -> tuple[list[Entry], list[TimingPair]]:
     return entries, pairs
 
 
-def run_entries(entries: list[Entry], out: Path, overrides: list[str], log=print) -> None:
+def validate(entries: list[Entry], pairs: list[TimingPair], overrides: list[str]) -> list[LoadedCase]:
+    """Load every case of the selection (raises CaseError) before anything runs; the entries' cases."""
+    for pair in pairs:
+        pair.variants(overrides)
+    return [e.load(overrides) for e in entries]
+
+
+def run_entries(entries: list[Entry], loaded: list[LoadedCase], out: Path, log=print) -> None:
     """Run every entry on every solver into OUT/<entry>/<solver>/ (replacing older runs)."""
-    loaded = [(e, e.load(overrides)) for e in entries]  # every case validated before anything runs
-    for entry, case in loaded:
+    for entry, case in zip(entries, loaded):
         for solver in SOLVERS:
             result = runner.run_case(case, solver, out, threads=THREADS, overwrite=True)
             log(f"ran {entry.name} / {solver}: {result.status}, {result.summary.get('steps', 0)} steps, "
@@ -271,11 +290,8 @@ def _step_ms(solver: Any) -> float:
 
 def measure_ratio(pair: TimingPair, solver_name: str, overrides: list[str]) -> dict[str, Any]:
     """Step both variants alternately (order rotated each step); ratio of median step times."""
-    variants = {}
-    for label, extra in (("numerator", pair.numerator), ("denominator", pair.denominator)):
-        loaded = load_case(ROOT / pair.case, [*pair.overrides, *extra, *overrides])
-        case = loaded.case
-        variants[label] = make_solver(solver_name, case, seed_particles(case), threads=THREADS)
+    variants = {label: make_solver(solver_name, loaded.case, seed_particles(loaded.case), threads=THREADS)
+                for label, loaded in pair.variants(overrides).items()}
     samples: dict[str, list[float]] = {"numerator": [], "denominator": []}
     for step in range(pair.steps):
         for label in timing.interleaved_order(list(variants), step):
@@ -289,9 +305,6 @@ def measure_ratio(pair: TimingPair, solver_name: str, overrides: list[str]) -> d
 
 def run_timing(pairs: list[TimingPair], out: Path, overrides: list[str], log=print) -> None:
     """Measure every pair on every solver; write OUT/timing.json."""
-    for pair in pairs:  # validate every variant first
-        for extra in (pair.numerator, pair.denominator):
-            load_case(ROOT / pair.case, [*pair.overrides, *extra, *overrides])
     results: dict[str, dict[str, Any]] = {}
     for pair in pairs:
         results[pair.name] = {}

@@ -48,7 +48,8 @@ def run(args) -> int:
                 raise gate.GateError("--set applies to runs; it cannot change an existing --results folder")
         else:
             results = Path(args.out)
-            gate.run_entries(entries, results, args.overrides, log=_log)
+            loaded = gate.validate(entries, pairs, args.overrides)
+            gate.run_entries(entries, loaded, results, log=_log)
             gate.run_timing(pairs, results, args.overrides, log=_log)
         got = gate.collect(results, entries, pairs)
         if args.update:
