@@ -92,8 +92,29 @@ void PoissonWorkspace::reset(const Dims& d, double diagonal_shift) {
   cells.clear();
 }
 
+namespace {
+
+// docs/method.md, "Closed, completely filled containers": a pure-Neumann system
+// (no unknown has an open neighbour outside the set) is singular; the unknown
+// with the lowest index is fixed at 0 and its equation dropped.
+void pin_if_closed(PoissonWorkspace& ws) {
+  const std::ptrdiff_t st[3] = {ws.dims.stride(0), ws.dims.stride(1), ws.dims.stride(2)};
+  std::size_t first = ws.unknown.size();
+  for (std::size_t i = 0; i < ws.unknown.size(); ++i) {
+    if (!ws.unknown[i]) continue;
+    if (first == ws.unknown.size()) first = i;
+    for (int a = 0; a < 3; ++a)
+      for (int up = 0; up < 2; ++up)
+        if ((ws.open[i] & neighbour_bit(a, up)) && !ws.unknown[up ? i + st[a] : i - st[a]]) return;
+  }
+  if (first < ws.unknown.size()) ws.unknown[first] = 0;  // now a Dirichlet neighbour of the rest
+}
+
+}  // namespace
+
 void PoissonWorkspace::finalize(int threads) {
   const std::ptrdiff_t st[3] = {dims.stride(0), dims.stride(1), dims.stride(2)};
+  if (shift == 0.0) pin_if_closed(*this);  // a positive shift (viscosity) is never singular
   compact.assign(unknown.size(), -1);
   for (std::size_t i = 0; i < unknown.size(); ++i)
     if (unknown[i]) {

@@ -83,3 +83,31 @@ TEST(Pressure, SolidFacesCarryZeroVelocityAfterTheStep) {
 
 }  // namespace
 }  // namespace flipcore
+
+namespace flipcore {
+namespace {
+
+// docs/method.md "Closed, completely filled containers": the pinned pure-Neumann
+// solve balances gravity, so a full closed box stays still.
+TEST(Pressure, ClosedCompletelyFilledContainerStaysStill) {
+  testing::Scene s = testing::make_scene(8, 8, 8, 0.01);
+  s.config.pressure.tolerance = 1e-8;
+  s.config.density_correction_on = true;
+  s.config.density_correction.mode = DensityMode::adaptive;
+  s.config.density_correction.solve = {1e-4, 200, Preconditioner::mic0};
+  testing::add_box(s, {0.0, 0.0, 0.0}, {0.08, 0.08, 0.08});
+  Solver solver = s.solver();
+  for (int n = 0; n < 40; ++n) solver.step();
+  const State& st = solver.state();
+  double worst = 0.0;
+  for (std::size_t q = 0; q < st.particles.count; ++q)
+    for (int a = 0; a < 3; ++a) worst = std::max(worst, std::abs(double(st.particles.vel(a)[q])));
+  EXPECT_LT(worst, 1e-3);
+  EXPECT_LE(st.stats.pressure_residual, 1e-8);
+  long fluid = 0;
+  for (std::uint8_t t : st.cell_type.data) fluid += t == kFluid;
+  EXPECT_EQ(fluid, 8 * 8 * 8);  // nothing collapsed against a wall
+}
+
+}  // namespace
+}  // namespace flipcore
