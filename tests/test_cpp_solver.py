@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 
@@ -214,6 +215,37 @@ def test_threads_setting_is_honoured_and_checked(solver):
     assert solver.threads == 1
     with pytest.raises(ValueError):
         solver.threads = 0
+
+
+BENCH_KEYS = {"case", "solver", "threads", "steps", "particles", "median_ms", "min_ms", "max_ms", "stages",
+              "machine", "commit"}
+
+
+def test_bench_prints_and_writes_one_json_object(tmp_path, capsys):
+    from flipbench.cli import main
+
+    out = tmp_path / "bench.json"
+    overrides = [a for item in SMALL_DAM for a in ("--set", item)]
+    code = main(["bench", str(DAM_BREAK_2D), "--solver", "cpp", "--steps", "4", "--warmup", "1",
+                 "--threads", "2", *overrides, "--json", str(out)])
+    assert code == 0
+    result = json.loads(out.read_text())
+    assert BENCH_KEYS <= set(result)
+    assert result["steps"] == 4 and result["threads"] == 2 and result["solver"] == "cpp"
+    assert result["min_ms"] <= result["median_ms"] <= result["max_ms"]
+    assert set(result["stages"]) == {"density_estimate", "p2g", "forces", "pressure", "extrapolate", "g2p",
+                                     "advect"}
+    assert result["machine"]["cores"] >= 1 and result["machine"]["cpu"]
+    assert "median" in capsys.readouterr().out
+
+
+def test_bench_refuses_bad_input_with_one_line(tmp_path, capsys):
+    from flipbench.cli import main
+
+    assert main(["bench", str(DAM_BREAK_2D), "--steps", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--steps" in err[0]
+    assert main(["bench", str(DAM_BREAK_2D), "--set", "domain.cells=[0,1,1]"]) == 2
 
 
 DENSE_BLOB = DAM_BREAK_2D.parents[1] / "dense_blob" / "case.yaml"
