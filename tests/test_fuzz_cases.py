@@ -248,13 +248,14 @@ def test_non_finite_number_is_refused_naming_its_field(scratch, drawn):
 
 @_fuzz_settings(100)
 @given(mutant().filter(lambda m: m[2] == "rename"))
-def test_renamed_key_is_refused_as_unknown(scratch, drawn):
-    doc, _, _ = drawn
+def test_renamed_key_is_refused_naming_the_new_key(scratch, drawn):
+    doc, path, _ = drawn
     text = _dump(doc)
     with pytest.raises(CaseError) as info:
         _load_text(text, scratch)
     assert_clean_refusal(info.value, scratch / "case.yaml", text)
-    assert any("unknown key" in i.message for i in info.value.issues)
+    named = [i.path for i in info.value.issues]
+    assert any(p[: len(path)] == path for p in named), f"renamed key {path} not named; issues name {named}"
 
 
 @_fuzz_settings(200)

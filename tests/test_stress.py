@@ -184,10 +184,7 @@ def test_checker_accepts_dt_equal_to_an_infinite_cfl_limit():
 
 
 #: Known solver bugs the stress cases found; strict, so a fix turns them into a failure to remove.
-KNOWN_UNSTABLE = {
-    ("cpp", "full_box"): "C++ density solve on a closed full box diverges (dc_residual ~1e8 at step 1, "
-                         "rho_max 178, V/V0 - 1 = -0.98); the NumPy solver stays stable",
-}
+KNOWN_UNSTABLE: dict[tuple[str, str], str] = {}
 
 
 def _solver_case_params():
