@@ -1,8 +1,9 @@
 """What `flipbench report` runs: the full profile (~10 min on 2 cores) and --quick (~2 min, CI).
 
-Threads: --quick runs the C++ solver on one thread (CI machines are small and
-shared, and OpenMP threads that wait for a descheduled sibling make steps 10x
-slower); the full profile uses the solver's default (every usable core).
+Threads: both profiles time the C++ solver on one thread. On this 2-core
+machine shared with other jobs, OpenMP threads that wait for a descheduled
+sibling made dense_blob steps ~2.7x slower than one thread; the full profile
+was sized (~10 min) with that measured.
 
 Each section lists specs for both solvers; the report keeps those whose
 solver is importable and says which it dropped. The Python solver runs
@@ -48,6 +49,12 @@ class Profile:
     notes: tuple[str, ...] = field(default_factory=tuple)
 
 
+CPP_ONE_THREAD = ("The C++ solver is timed on 1 thread: on this 2-core machine, shared with other jobs, "
+                  "two OpenMP threads spent most of each step waiting for one another (a dense_blob step "
+                  "took ~2.7x longer than on 1 thread at a load average of 6). Thread scaling is a "
+                  "separate question for an idle machine (tox -e bench).")
+
+
 def _case(name: str) -> str:
     return str(CASES / name)
 
@@ -89,8 +96,7 @@ def quick() -> Profile:
             RenderSpec(_case("dense_blob"), "cpp", times=(0.0, 0.2, 0.4)),
             RenderSpec(_case("dam_break_2d"), "cpp", DAM_QUARTER, (0.0, 0.1, 0.2), "40x40x1 cells"),
         ) + PYTHON_RENDERS,
-        notes=(("--quick runs the C++ solver on 1 thread: on a small shared CI machine two OpenMP "
-                "threads mostly wait for each other."),
+        notes=(CPP_ONE_THREAD,
                ("--quick: 3 repeats per mode (an order-statistic interval from 3 runs covers the "
                 "median with 75 % only: the table gives the coverage), short time windows, coarse sweep.")),
     )
@@ -100,19 +106,22 @@ def full() -> Profile:
     return Profile(
         name="full",
         threshold=(
-            ThresholdSpec(_case("dense_blob"), "cpp", ("time.end=0.5",), "t <= 0.5 s", repeats=6),
-            ThresholdSpec(_case("dam_break_2d"), "cpp", ("time.end=0.2",), "t <= 0.2 s", repeats=6),
-            ThresholdSpec(_case("dense_blob"), "python", BLOB_SMALL + ("time.end=0.3",),
-                          "12^3 cells, t <= 0.3 s", repeats=6),
+            ThresholdSpec(_case("dense_blob"), "cpp", ("time.end=0.3",), "t <= 0.3 s, 1 thread", repeats=6,
+                          threads=1),
+            ThresholdSpec(_case("dam_break_2d"), "cpp", ("time.end=0.1",), "t <= 0.1 s, 1 thread", repeats=6,
+                          threads=1),
+            ThresholdSpec(_case("dense_blob"), "python", BLOB_SMALL + ("time.end=0.2",),
+                          "12^3 cells, t <= 0.2 s", repeats=6),
             ThresholdSpec(_case("dam_break_2d"), "python", DAM_QUARTER + ("time.end=0.2",),
                           "40x40x1 cells, t <= 0.2 s", repeats=6),
         ),
-        stages=_stage_specs(steps=30, cpp_threads=None),
+        stages=_stage_specs(steps=30, cpp_threads=1),
         sweep_file=SWEEPS / "accuracy_vs_cost.yaml",
         renders=(
             RenderSpec(_case("dense_blob"), "cpp", times=(0.0, 0.25, 0.5, 1.0)),
             RenderSpec(_case("dam_break_2d"), "cpp", (), (0.0, 0.1, 0.2, 0.3)),
         ) + PYTHON_RENDERS,
+        notes=(CPP_ONE_THREAD,),
     )
 
 
