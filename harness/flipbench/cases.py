@@ -316,11 +316,22 @@ def _keys_of(model: type[BaseModel]) -> list[str]:
     return [info.alias or name for name, info in model.model_fields.items()]
 
 
+def _literal_choices(error: dict) -> list[str]:
+    expected = (error.get("ctx") or {}).get("expected", "")
+    return [v for v in expected.replace("'", "").replace(" or ", ", ").split(", ") if v]
+
+
 def _issue_from_pydantic(error: dict, marks: dict[Path_, Mark]) -> CaseIssue:
     loc = tuple("schema" if p == "schema_" else p for p in error["loc"])
     # pydantic appends the tag of the failing union member / list item type; drop non-path parts.
     path = tuple(p for p in loc if isinstance(p, int) or not str(p).startswith(("function-", "tuple[", "list[")))
     kind = error["type"]
+    if path and path[-1] == "[key]":  # a mapping with a fixed set of keys (checks.references)
+        path = path[:-1]
+        allowed = _literal_choices(error)
+        close = difflib.get_close_matches(str(path[-1]), allowed, n=1)
+        hint = f"did you mean '{close[0]}'?" if close else f"allowed: {', '.join(allowed)}"
+        return CaseIssue(_mark_for(marks, path, key=True), path, f"unknown key ({hint})")
     if kind == "extra_forbidden":
         parent, key = path[:-1], path[-1]
         model = _model_at(parent)
@@ -333,7 +344,7 @@ def _issue_from_pydantic(error: dict, marks: dict[Path_, Mark]) -> CaseIssue:
     message = error["msg"].removeprefix("Value error, ")
     if kind == "literal_error":
         got = error.get("input")
-        allowed = [str(v) for v in (error.get("ctx") or {}).get("expected", "").replace("'", "").replace(" or ", ", ").split(", ") if v]
+        allowed = _literal_choices(error)
         close = difflib.get_close_matches(str(got), allowed, n=1) if isinstance(got, str) else []
         message = f"{message} (got {got!r}" + (f"; did you mean '{close[0]}'?)" if close else ")")
     return CaseIssue(_mark_for(marks, path), path, message)
