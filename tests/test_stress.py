@@ -213,3 +213,14 @@ def test_dt_far_above_cfl_is_clamped_to_exactly_the_cfl_step(solver):
     limits = [stability.cfl_limit(case, speed) for speed in watched.steps["max_speed"]]
     assert np.allclose(watched.steps["dt"], limits, rtol=1e-5), "the step is not the CFL step"
     assert watched.steps["dt"].max() < case.time.dt_max / 100
+
+
+@pytest.mark.xfail(strict=True, reason="method bug (docs/method.md, closed full containers): the density "
+                   "solve pins the lowest fluid cell while its right-hand side does not sum to zero, so "
+                   "that cell becomes a sink; cell (0, 0, 0) reaches 14x rest density in 5 steps (reported)")
+@pytest.mark.parametrize("solver", ["cpp", "python"])
+def test_full_box_stays_near_rest_density(solver):
+    case = _case("full_box")
+    particles = seed_particles(case)
+    watched = stability.watch(make_solver(solver, case, particles, threads=1), case, 10, particles.count)
+    assert watched.metrics["rho_max"].max() <= case.checks.density_max

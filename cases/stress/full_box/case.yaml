@@ -21,3 +21,4 @@ checks:
   particle_count: exact
   volume_drift_max: 0.05
   energy_growth_max: 0.01
+  density_max: 2.0                # a full box has nowhere to go: it must stay near rest density
