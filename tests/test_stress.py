@@ -224,3 +224,12 @@ def test_full_box_stays_near_rest_density(solver):
     particles = seed_particles(case)
     watched = stability.watch(make_solver(solver, case, particles, threads=1), case, 10, particles.count)
     assert watched.metrics["rho_max"].max() <= case.checks.density_max
+
+
+def test_tube_column_really_falls_and_lands():
+    case = _case("anisotropic_y")
+    particles = seed_particles(case)
+    solver = make_solver("cpp", case, particles, threads=1)
+    watched = stability.watch(solver, case, case.time.max_steps, particles.count)
+    assert watched.metrics["speed_max"].max() > 2.0  # free fall through 0.40 m reaches 2.8 m/s
+    assert np.asarray(solver.positions)[:, 1].max() < 0.2  # the 0.16 m column now rests on the floor
