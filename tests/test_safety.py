@@ -136,8 +136,19 @@ def test_solver_name_is_a_fixed_choice(tmp_path):
     assert _files_under(tmp_path) == []
 
 
-@pytest.mark.parametrize("base", ["/etc/passwd", "../../../../../../etc", "/dev/zero", "/proc/self"])
-def test_base_pointing_at_a_system_file_is_refused_without_writing(tmp_path, base):
+@pytest.mark.parametrize("base", ["/etc/passwd", "../../../../../../etc"])
+def test_base_pointing_at_a_system_file_is_refused(tmp_path, base):
+    case = tmp_path / "variant" / "case.yaml"
+    case.parent.mkdir()
+    case.write_text(f"base: {base}\nname: variant\n")
+    with pytest.raises(CaseError) as info:
+        load_case(case)
+    assert info.value.issues and all("\n" not in str(i) for i in info.value.issues)
+    assert _files_under(tmp_path) == ["variant", "variant/case.yaml"]
+
+
+@pytest.mark.parametrize("base", ["/dev/zero", "/proc/self"])
+def test_base_pointing_at_an_endless_file_is_refused_within_bounded_memory(tmp_path, base):
     case = tmp_path / "variant" / "case.yaml"
     case.parent.mkdir()
     case.write_text(f"base: {base}\nname: variant\n")
