@@ -18,12 +18,8 @@ constexpr std::size_t kParallelUnknowns = std::size_t(1) << 18;
 void multiply(const PoissonWorkspace& ws, const std::vector<double>& in, std::vector<double>& out, int threads) {
   const std::int32_t* nb = ws.neighbours.data();
   parallel_for(ws.cells.size(), threads, [&](std::size_t n) {
-    double sum = ws.diagonal[n] * in[n];
-    for (int k = 0; k < 6; ++k) {
-      const std::int32_t m = nb[6 * n + k];
-      if (m >= 0) sum -= in[std::size_t(m)];
-    }
-    out[n] = sum;
+    const std::int32_t* k = nb + 6 * n;
+    out[n] = ws.diagonal[n] * in[n] - ((in[k[0]] + in[k[1]]) + (in[k[2]] + in[k[3]]) + (in[k[4]] + in[k[5]]));
   });
 }
 
@@ -33,7 +29,7 @@ void build_incomplete_cholesky(PoissonWorkspace& ws, double tau) {
     double e = ws.diagonal[i];
     for (int a = 0; a < 3; ++a) {
       const std::int32_t n = ws.neighbours[6 * i + 2 * a];
-      if (n < 0) continue;
+      if (std::size_t(n) == count) continue;
       const double pn2 = ws.precon[std::size_t(n)] * ws.precon[std::size_t(n)];
       int others = 0;  // couplings of n towards its upper neighbours along the other axes
       for (int b = 0; b < 3; ++b)
@@ -52,21 +48,14 @@ void apply_incomplete_cholesky(PoissonWorkspace& ws) {
   const double* precon = ws.precon.data();
   double* q = ws.q.data();  // forward result (q is free between matvecs)
   double* z = ws.z.data();
+  // Uncoupled neighbours point at the zero sentinel (precon, q and z are 0 there).
   for (std::size_t i = 0; i < count; ++i) {
-    double t = ws.r[i];
-    for (int a = 0; a < 3; ++a) {
-      const std::int32_t n = nb[6 * i + 2 * a];
-      if (n >= 0) t += precon[n] * q[n];
-    }
-    q[i] = t * precon[i];
+    const std::int32_t* k = nb + 6 * i;
+    q[i] = (ws.r[i] + precon[k[0]] * q[k[0]] + precon[k[2]] * q[k[2]] + precon[k[4]] * q[k[4]]) * precon[i];
   }
   for (std::size_t i = count; i-- > 0;) {
-    double t = q[i];
-    for (int a = 0; a < 3; ++a) {
-      const std::int32_t n = nb[6 * i + 2 * a + 1];
-      if (n >= 0) t += precon[i] * z[n];
-    }
-    z[i] = t * precon[i];
+    const std::int32_t* k = nb + 6 * i;
+    z[i] = (q[i] + precon[i] * (z[k[1]] + z[k[3]] + z[k[5]])) * precon[i];
   }
 }
 
@@ -122,9 +111,11 @@ void PoissonWorkspace::finalize(int threads) {
       cells.push_back(std::uint32_t(i));
     }
   const std::size_t m = cells.size();
-  neighbours.assign(6 * m, -1);
+  for (std::size_t i = 0; i < compact.size(); ++i)
+    if (compact[i] < 0) compact[i] = std::int32_t(m);  // off the unknowns: the sentinel
+  neighbours.assign(6 * m, std::int32_t(m));
   diagonal.assign(m, 0.0);
-  for (std::vector<double>* v : {&precon, &xc, &bc, &r, &z, &s, &q}) v->assign(m, 0.0);
+  for (std::vector<double>* v : {&precon, &xc, &bc, &r, &z, &s, &q}) v->assign(m + 1, 0.0);
   parallel_for(m, threads, [&](std::size_t n) {
     const std::size_t i = cells[n];
     int count = 0;
@@ -132,7 +123,7 @@ void PoissonWorkspace::finalize(int threads) {
       for (int up = 0; up < 2; ++up) {
         if (!(open[i] & neighbour_bit(a, up))) continue;
         ++count;
-        neighbours[6 * n + 2 * a + up] = compact[up ? i + st[a] : i - st[a]];
+        neighbours[6 * n + 2 * a + up] = compact[up ? i + st[a] : i - st[a]];  // m if not an unknown
       }
     diagonal[n] = shift + count;
     bc[n] = b[i];

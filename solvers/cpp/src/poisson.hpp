@@ -26,7 +26,10 @@ struct PoissonWorkspace {
   // Compact, built by finalize().
   std::vector<std::uint32_t> cells;       // box index of each unknown, ascending
   std::vector<std::int32_t> compact;      // box index -> unknown index or -1
-  std::vector<std::int32_t> neighbours;   // 6 per unknown: coupled neighbour or -1
+  // 6 per unknown: the coupled neighbour's unknown index, or m (= cells.size())
+  // when not coupled. Every compact vector has a zero sentinel at index m, so
+  // the sweeps and the matvec add it instead of branching.
+  std::vector<std::int32_t> neighbours;
   std::vector<double> diagonal, precon, xc, bc, r, z, s, q;
 
   // Sizes the box arrays for `d` and clears them; keeps capacity.
@@ -34,7 +37,9 @@ struct PoissonWorkspace {
   // After open/unknown/b are filled: the unknown list, couplings, diagonal.
   void finalize(int threads);
   // Whether box neighbour `bit` of unknown n is coupled.
-  bool coupled(std::size_t n, int axis, int upper) const { return neighbours[6 * n + 2 * axis + upper] >= 0; }
+  bool coupled(std::size_t n, int axis, int upper) const {
+    return std::size_t(neighbours[6 * n + 2 * axis + upper]) != cells.size();
+  }
 };
 
 struct SolveResult {
