@@ -40,12 +40,12 @@ from typing import Any
 
 import pandas as pd
 
-from . import output, provenance, runner, stability, timing
+from . import output, paths, provenance, runner, stability, timing
 from .cases import LoadedCase, load_case
 from .seeding import seed_particles
 from .solver_api import make_solver
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = paths.project_root()
 DEFAULT_BASELINES = ROOT / "reference" / "baselines"
 BASELINE_VERSION = 1
 SOLVERS = ("cpp", "python")

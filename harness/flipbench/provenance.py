@@ -18,6 +18,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from . import paths
+
 #: Distributions whose versions every record lists (None when not installed).
 LIBRARIES = (
     "flipbench", "numpy", "scipy", "pandas", "pydantic", "pyyaml", "meshio", "rich",
@@ -26,12 +28,8 @@ LIBRARIES = (
 
 
 def _repo_root() -> Path:
-    """The checkout holding this package (editable install), else the working folder."""
-    here = Path(__file__).resolve()
-    for parent in here.parents:
-        if (parent / ".git").exists():
-            return parent
-    return Path.cwd()
+    """The project folder (flipbench.paths): the checkout whose commit is recorded."""
+    return paths.project_root()
 
 
 def _git(*args: str, cwd: Path) -> str | None:

@@ -75,4 +75,11 @@ if(FLIPBENCH_PYTHON)
   target_compile_definitions(_core PRIVATE FLIPBENCH_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
                              FLIPBENCH_CXX_FLAGS="${FLIPBENCH_FLAGS_TEXT}")
   install(TARGETS _core LIBRARY DESTINATION flipbench)
+  # The case library and the reference data travel with the wheel, so an installed
+  # flipbench works outside a checkout (harness/flipbench/paths.py finds them).
+  foreach(data_dir cases reference sweeps)
+    if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/../../${data_dir}")
+      install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/../../${data_dir}" DESTINATION flipbench/data)
+    endif()
+  endforeach()
 endif()

@@ -4,16 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .. import paths
 from ..cases import CaseError, find_cases, load_case
 
 
 def default_case_root() -> Path:
-    """The `cases/` folder of this checkout (or the working folder's `cases/`)."""
-    here = Path(__file__).resolve()
-    for parent in here.parents:
-        if (parent / "cases" / "schema.json").is_file():
-            return parent / "cases"
-    return Path.cwd() / "cases"
+    """The library's `cases/` folder (flipbench.paths)."""
+    return paths.cases_dir()
 
 
 def register(sub) -> None:

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from .. import paths
+
 MARTIN_MOYCE_FRONT = "martin_moyce_1952_front.csv"
 MARTIN_MOYCE_HEIGHT = "martin_moyce_1952_height.csv"
 LOBOVSKY_LEVELS = "lobovsky_2014_water_levels.csv"
@@ -34,9 +36,9 @@ class ReferenceTable:
 
 
 def reference_dir() -> Path:
-    """`reference/` at the repository root (this file is harness/flipbench/references/data.py)."""
+    """`reference/` of the project (flipbench.paths), or FLIPBENCH_REFERENCE_DIR."""
     override = os.environ.get("FLIPBENCH_REFERENCE_DIR")
-    return Path(override) if override else Path(__file__).resolve().parents[3] / "reference"
+    return Path(override) if override else paths.reference_dir()
 
 
 def reference_path(*parts: str) -> Path:

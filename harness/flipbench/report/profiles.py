@@ -16,10 +16,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .. import paths
 from .stages import StageSpec
 from .threshold import ThresholdSpec
 
-ROOT = Path(__file__).resolve().parents[3]  # the checkout (editable install)
+ROOT = paths.project_root()
 CASES = ROOT / "cases"
 SWEEPS = ROOT / "sweeps"
 
