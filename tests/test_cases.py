@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from flipbench.cases import CaseError, find_cases, load_case
 from flipbench.commands.schema import schema_text
 from flipbench.seeding import seed_particles
@@ -21,13 +20,13 @@ LIBRARY = find_cases(ROOT / "cases")
 
 def _bad_case_file(folder: Path) -> Path:
     direct = folder / "case.yaml"
-    return direct if direct.is_file() else sorted(folder.rglob("case.yaml"))[0]
+    return direct if direct.is_file() else min(folder.rglob("case.yaml"))
 
 
 def _flipbench(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "flipbench.cli", *args],
-        cwd=ROOT, capture_output=True, text=True, timeout=120,
+        cwd=ROOT, capture_output=True, text=True, timeout=120, check=False,
     )
 
 

@@ -8,13 +8,12 @@ import time
 
 import numpy as np
 import pytest
+from conftest import DAM_BREAK_2D, SMALL_DAM
 from flipbench import _core
 from flipbench.cases import load_case
 from flipbench.cpp_solver import CppSolver, case_config
 from flipbench.seeding import seed_particles
 from flipbench.solver_api import OPTIONAL_STAGES, STAGES, StepStats
-
-from conftest import DAM_BREAK_2D, SMALL_DAM
 
 
 @pytest.fixture(scope="module")
