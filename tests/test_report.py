@@ -75,6 +75,19 @@ def test_ratio_interval_covers_the_true_ratio_in_most_experiments():
     assert hits / 200 >= 0.88 and np.median(widths) < 0.05
 
 
+def test_paired_ratios_cancel_drift_that_the_pairs_share():
+    rng = np.random.default_rng(5)
+    load = rng.uniform(1.0, 3.0, size=8)  # the machine's slowdown, shared by both runs of a repeat
+    always = 10.0 * load * (1 + 0.01 * rng.standard_normal(8))
+    adaptive = 8.0 * load * (1 + 0.01 * rng.standard_normal(8))
+    paired = timing.paired_ratio_interval(adaptive, always)
+    unpaired = timing.ratio_interval(adaptive, always)
+    # Ratio noise ~1.4 %: the full range of 8 ratios spans about +-2.5 %; the load spans 3x.
+    assert paired.low <= 0.8 <= paired.high and paired.high - paired.low < 0.05
+    assert unpaired.high - unpaired.low > 5 * (paired.high - paired.low)
+    assert paired.coverage == pytest.approx(1 - 2 / 256)  # 95 % needs the full range of 8 (j = 2 gives 93 %)
+
+
 def test_speedup_is_one_minus_the_time_ratio_with_swapped_bounds():
     ratio = timing.ratio_interval([8.0, 8.1, 7.9, 8.0], [10.0, 10.1, 9.9, 10.0])
     saved = timing.speedup(ratio)

@@ -4,8 +4,10 @@ Step times are skewed and sometimes bimodal (a step that triggers the density
 solve costs several times one that does not), so flipbench summarizes them by
 the median and brackets it with the order-statistic (binomial) interval,
 which assumes nothing about the distribution. Ratios between variants (the
-speed-up of adaptive over always) get a percentile-bootstrap interval, with a
-fixed seed so a report is reproducible.
+speed-up of adaptive over always) measured in lockstep are paired: the median
+of the per-repeat ratios with the same order-statistic interval
+(`paired_ratio_interval`); unpaired ratios get a percentile-bootstrap
+interval (`ratio_interval`), with a fixed seed so a report is reproducible.
 
 Variants that are compared are measured interleaved (`interleaved_order`):
 each repeat runs every variant once, in an order rotated between repeats, so
@@ -97,6 +99,19 @@ def ratio_interval(numerator: Sequence[float], denominator: Sequence[float],
     low, high = np.nanpercentile(ratios, [tail, 100.0 - tail])
     return Interval(float(np.median(a) / np.median(b)), float(low), float(high),
                     int(min(a.size, b.size)), confidence)
+
+
+def paired_ratio_interval(numerator: Sequence[float], denominator: Sequence[float],
+                          confidence: float = 0.95) -> Interval:
+    """Median of the per-pair ratios numerator[i] / denominator[i], with its order-statistic interval.
+
+    For variants measured in lockstep (pair i ran side by side, under the
+    same load), the ratio within a pair cancels the machine's drift, so
+    pairing gives a far narrower interval than comparing the two medians.
+    """
+    ratios = [a / b for a, b in zip(numerator, denominator)
+              if math.isfinite(a) and math.isfinite(b) and b != 0]
+    return median_interval(ratios, confidence)
 
 
 def speedup(interval: Interval) -> Interval:

@@ -121,7 +121,8 @@ class ReportBuild:
             "modes alike. A run's cost is its mean ms/step (adaptive steps are a mix of cheap and "
             "expensive ones); the table gives the median over the runs with an order-statistic interval "
             "(ci_coverage is the exact coverage, 95 % or more from 6 runs). Speed-up is the thesis's "
-            "1 - t_adaptive/t_always with a bootstrap 95 % interval. Accuracy columns are the worst value "
+            "1 - t_adaptive/t_always, from the ratio within each repeat (the runs of a repeat shared the "
+            "machine step by step, so its load cancels), with the same order-statistic interval. Accuracy columns are the worst value "
             "over the first run's samples (max and p99 of rho/rho0 over fluid cells, max |volume drift|, "
             "max divergence in units of U/h). The modes take different numbers of steps (the correction "
             "changes velocities, hence the CFL step), so the cost per simulated second is given too.")
@@ -285,7 +286,7 @@ def speedup_rows(results: list[threshold.ThresholdResult]) -> list[dict]:
                          "speedup_pct": 100 * s.median, "ci95_low_pct": 100 * s.low, "ci95_high_pct": 100 * s.high,
                          "speedup_per_sim_s_pct": 100 * per_sim.median,
                          "per_sim_s_low_pct": 100 * per_sim.low, "per_sim_s_high_pct": 100 * per_sim.high,
-                         "runs": s.n, "thesis_pct": 100 * threshold.THESIS_SPEEDUP})
+                         "ci_coverage": s.coverage, "runs": s.n, "thesis_pct": 100 * threshold.THESIS_SPEEDUP})
     return rows
 
 

@@ -8,9 +8,10 @@ ms/step (total step time / steps: adaptive steps are bimodal, triggered or
 not, and a per-run median would land on one mode of that mix); the table
 gives the median of those over the repeats with its order-statistic 95 %
 interval, the share of steps in which the correction ran, the speed-up of
-adaptive over always as the thesis defines it (1 - t_adaptive / t_always,
-bootstrap interval) and what each mode costs in accuracy, from the metrics
-sampled during the first repeat.
+adaptive over always as the thesis defines it (1 - t_adaptive / t_always;
+the runs of one repeat shared the machine step by step, so the ratio is taken
+per repeat and its median gets the order-statistic interval) and what each
+mode costs in accuracy, from the metrics sampled during the first repeat.
 """
 
 from __future__ import annotations
@@ -85,7 +86,8 @@ class ThresholdResult:
         if mode not in self.modes or against not in self.modes:
             return timing.Interval(math.nan, math.nan, math.nan, 0, 0.0)
         cost = (lambda m: m.run_costs_ms) if per == "step" else (lambda m: m.run_costs_s_per_sim_s)
-        ratio = timing.ratio_interval(cost(self.modes[mode]), cost(self.modes[against]))
+        # Repeat i of every mode stepped in lockstep: pair them, so the load they shared cancels.
+        ratio = timing.paired_ratio_interval(cost(self.modes[mode]), cost(self.modes[against]))
         return timing.speedup(ratio)
 
 
@@ -185,7 +187,8 @@ def headline(result: ThresholdResult) -> str:
     threads = threads_text(result.spec.solver, result.spec.threads)
     return (f"{result.case_name} on {result.spec.solver} ({result.particles:,} particles, "
             f"{'x'.join(map(str, result.cells))} cells, {threads}): speed-up of adaptive over always "
-            f"(1 - t_adaptive/t_always) per step {100 * s.median:+.1f} % (95 % interval {100 * s.low:+.1f} to "
+            f"(1 - t_adaptive/t_always) per step {100 * s.median:+.1f} % ({100 * s.coverage:.0f} % interval "
+            f"{100 * s.low:+.1f} to "
             f"{100 * s.high:+.1f} %, {s.n} interleaved runs each; the correction ran in {100 * share:.0f} % "
             f"of adaptive steps), per simulated second {100 * per_sim.median:+.1f} % ({100 * per_sim.low:+.1f} "
             f"to {100 * per_sim.high:+.1f} %). The thesis reports +{100 * THESIS_SPEEDUP:.2f} %.")
