@@ -20,5 +20,6 @@ time: {end: 2.0, cfl: 1.0, dt_max: 0.005, output_every: 0.05}
 solvers: [cpp, python]
 checks:
   particle_count: exact
-  volume_drift_max: 0.5          # the blob starts compressed: V(0) counts each cell at most once
+  # No volume_drift_max: V = sum min(rho/rho0, 1) h^3 starts at the blob's packed volume and is
+  # meant to grow ~4.4x as the blob relaxes to rest density, so its drift measures nothing here.
   density_max: 2.0
