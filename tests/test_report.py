@@ -305,3 +305,14 @@ def test_quick_report_from_the_command_line(tmp_path):
                           check=False, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     assert (tmp_path / "index.html").exists() and (tmp_path / "threshold.csv").exists()
+
+
+def test_paragraph_says_when_one_point_is_cheapest_and_most_accurate():
+    records = [_record([["domain.refine", "0.5"]], 10.0, 0.3),
+               _record([["domain.refine", "0.25"]], 1.0, 0.2),
+               _record([["domain.refine", "1.0"]], 40.0, 0.5)]
+    (study,) = pareto.studies_from_records(records)
+    text = pareto.paragraph(study)
+    assert "one point, domain.refine=0.25, is both the cheapest and the most accurate" in text
+    assert "domain.refine=1.0 instead of 0.5 costs 4x as much per simulated second" in text
+    assert "1 of 3 points are on the front" in text

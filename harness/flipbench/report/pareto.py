@@ -137,6 +137,16 @@ def _percent(a: float, b: float) -> float:
     return 100.0 * (a / b - 1.0) if b else math.nan
 
 
+def _cost_change(before: float, after: float) -> str:
+    """'costs 30 % less per simulated second', or '12x as much' beyond doubling."""
+    if not (math.isfinite(before) and math.isfinite(after)) or before <= 0:
+        return "has a cost that could not be measured"
+    if after >= 2 * before:
+        return f"costs {after / before:.2g}x as much per simulated second"
+    percent = _percent(after, before)
+    return f"costs {abs(percent):.0f} % {'more' if percent >= 0 else 'less'} per simulated second"
+
+
 def _change(before: float, after: float) -> str:
     if not (math.isfinite(before) and math.isfinite(after)):
         return "an error that could not be measured"
@@ -163,19 +173,22 @@ def paragraph(study: Study) -> str:
     cheap, best = front.iloc[0], front.sort_values(study.error).iloc[0]
     base = baseline_of(study)
     setting = ", ".join(f"{a}={base[a]}" for a in study.axes)
-    parts = [(f"In {study.name} (baseline {setting}; measured by {what}), the cheapest point on the "
-              f"Pareto front is {cheap['point']} at {cheap[COST]:.3g} s of wall time per simulated second "
-              f"with an error of {cheap[study.error]:.3g}; the most accurate is {best['point']} at "
-              f"{best[COST]:.3g} s/s with {best[study.error]:.3g}.")]
+    intro = f"In {study.name} (baseline {setting}; measured by {what}), "
+    if len(front) == 1:
+        parts = [(f"{intro}one point, {cheap['point']}, is both the cheapest and the most accurate: "
+                  f"{cheap[COST]:.3g} s of wall time per simulated second with an error of "
+                  f"{cheap[study.error]:.3g}.")]
+    else:
+        parts = [(f"{intro}the cheapest point on the Pareto front is {cheap['point']} at {cheap[COST]:.3g} s "
+                  f"of wall time per simulated second with an error of {cheap[study.error]:.3g}; the most "
+                  f"accurate is {best['point']} at {best[COST]:.3g} s/s with {best[study.error]:.3g}.")]
     for _, r in study.frame.iloc[1:].iterrows():
         changed = [a for a in study.axes if r[a] != base[a]]
         if len(changed) != 1 or r["solver"] != base["solver"]:
             continue  # a grid design point: no single-axis reading
         axis = changed[0]
-        cost = _percent(r[COST], base[COST])
-        direction = "more" if cost >= 0 else "less"
-        parts.append(f"{axis}={r[axis]} instead of {base[axis]} costs {abs(cost):.0f} % {direction} per "
-                     f"simulated second and {_change(base[study.error], r[study.error])}.")
+        parts.append(f"{axis}={r[axis]} instead of {base[axis]} {_cost_change(base[COST], r[COST])} "
+                     f"and {_change(base[study.error], r[study.error])}.")
     on_front = len(front)
     parts.append(f"{on_front} of {len(study.frame)} points are on the front; the others are beaten on both "
                  f"cost and error by some front point.")
