@@ -41,11 +41,11 @@ def histogram_steps(ax, edges: np.ndarray, counts: np.ndarray, label: str, colou
 
 
 def plain_log_axis(axis) -> None:
-    """A log axis labelled 2, 5, 10 ... instead of 2x10^0."""
-    from matplotlib.ticker import FormatStrFormatter
+    """A log axis labelled 0.1, 1, 10 instead of 10^-1 ..., minor ticks unlabelled (they would overlap)."""
+    from matplotlib.ticker import FormatStrFormatter, NullFormatter
 
     axis.set_major_formatter(FormatStrFormatter("%g"))
-    axis.set_minor_formatter(FormatStrFormatter("%g"))
+    axis.set_minor_formatter(NullFormatter())
 
 
 def mode_colour(mode: str) -> str | None:
