@@ -184,6 +184,27 @@ def test_gil_is_released_during_steps(small_case):
     assert len(inside) > 100, "the main thread never ran while the solver stepped"
 
 
+def test_a_second_thread_cannot_step_a_solver_that_is_running(small_case):
+    s = CppSolver(small_case, seed_particles(small_case), threads=1)
+    started, errors = threading.Event(), []
+
+    def work():
+        started.set()
+        try:
+            s.advance_to(0.2)
+        except RuntimeError as exc:  # only if the main thread got in first
+            errors.append(exc)
+
+    worker = threading.Thread(target=work)
+    worker.start()
+    started.wait()
+    time.sleep(0.05)
+    with pytest.raises(RuntimeError, match="already running in another thread"):
+        s.step()
+    worker.join()
+    assert not errors and s.time == 0.2
+
+
 def _run(case, threads, steps):
     s = CppSolver(case, seed_particles(case), threads=threads)
     for _ in range(steps):

@@ -6,6 +6,7 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,23 @@ namespace nb = nanobind;
 using namespace flipcore;
 
 namespace {
+
+// The GIL is released while the solver works, so two Python threads could enter
+// one solver at once; the second is refused instead of racing on its state.
+struct PySolver : Solver {
+  using Solver::Solver;
+  std::mutex busy;
+};
+
+class Exclusive {
+ public:
+  explicit Exclusive(PySolver& s) : lock_(s.busy, std::try_to_lock) {
+    if (!lock_.owns_lock()) throw std::runtime_error("the solver is already running in another thread");
+  }
+
+ private:
+  std::unique_lock<std::mutex> lock_;
+};
 
 [[noreturn]] void value_error(const std::string& message) { throw nb::value_error(message.c_str()); }
 
@@ -138,13 +156,13 @@ template <typename T>
 using View = nb::ndarray<nb::numpy, const T>;
 
 template <typename T>
-View<T> view(const Solver& self, const T* data, std::vector<std::size_t> shape, std::vector<std::int64_t> strides) {
+View<T> view(const PySolver& self, const T* data, std::vector<std::size_t> shape, std::vector<std::int64_t> strides) {
   static const T empty{};
   return View<T>(data ? data : &empty, shape.size(), shape.data(), nb::find(&self), strides.data());
 }
 
 template <typename T>
-View<T> grid_view(const Solver& self, const Field<T>& f) {
+View<T> grid_view(const PySolver& self, const Field<T>& f) {
   const Dims& d = f.dims;
   return view<T>(self, f.data.data(), {std::size_t(d.nx), std::size_t(d.ny), std::size_t(d.nz)},
                  {1, std::int64_t(d.nx), std::int64_t(d.nx) * d.ny});
@@ -175,31 +193,33 @@ NB_MODULE(_core, m) {
   });
   nb::exception<UnstableStep>(m, "UnstableStepError", PyExc_RuntimeError);
 
-  nb::class_<Solver>(m, "Solver")
+  nb::class_<PySolver>(m, "Solver")
       .def("__init__",
-           [](Solver* self, nb::dict config, nb::handle positions, nb::handle velocities, int threads) {
+           [](PySolver* self, nb::dict config, nb::handle positions, nb::handle velocities, int threads) {
              const Config c = config_from_dict(config);
              const std::vector<float> x = particle_rows(positions, "positions");
              const std::vector<float> v = particle_rows(velocities, "velocities");
              if (x.size() != v.size()) value_error("positions and velocities must have the same number of rows");
              if (threads < 1) value_error("threads must be at least 1");
              nb::gil_scoped_release release;
-             new (self) Solver(c, x.data(), v.data(), x.size() / 3, threads);
+             new (self) PySolver(c, x.data(), v.data(), x.size() / 3, threads);
            },
            nb::arg("config"), nb::arg("positions"), nb::arg("velocities"), nb::arg("threads") = 1)
       .def("step",
-           [](Solver& s) {
+           [](PySolver& s) {
              StepStats stats;
              {
+               Exclusive only(s);
                nb::gil_scoped_release release;
                stats = s.step();
              }
              return stats_dict(stats);
            })
       .def("advance_to",
-           [](Solver& s, double t) {
+           [](PySolver& s, double t) {
              std::vector<StepStats> taken;
              {
+               Exclusive only(s);
                nb::gil_scoped_release release;
                taken = s.advance_to(t);
              }
@@ -209,49 +229,51 @@ NB_MODULE(_core, m) {
            },
            nb::arg("t"))
       .def("run_stage",
-           [](Solver& s, const std::string& name) {
+           [](PySolver& s, const std::string& name) {
              const Stage stage = stage_or_error(name);
+             Exclusive only(s);
              nb::gil_scoped_release release;
              return s.run_stage(stage);
            },
            nb::arg("name"), "Re-run one stage on the current state; returns its wall time in ns.")
-      .def("stage_enabled", [](const Solver& s, const std::string& name) { return s.stage_enabled(stage_or_error(name)); })
-      .def_prop_rw("threads", &Solver::threads,
-                   [](Solver& s, int t) {
+      .def("stage_enabled", [](const PySolver& s, const std::string& name) { return s.stage_enabled(stage_or_error(name)); })
+      .def_prop_rw("threads", [](const PySolver& s) { return s.threads(); },
+                   [](PySolver& s, int t) {
                      if (t < 1) value_error("threads must be at least 1");
+                     Exclusive only(s);
                      s.set_threads(t);
                    })
-      .def_prop_ro("time", &Solver::time)
-      .def_prop_ro("steps", &Solver::steps)
-      .def_prop_ro("last_stats", [](const Solver& s) { return stats_dict(s.last_stats()); })
+      .def_prop_ro("time", [](const PySolver& s) { return s.time(); })
+      .def_prop_ro("steps", [](const PySolver& s) { return s.steps(); })
+      .def_prop_ro("last_stats", [](const PySolver& s) { return stats_dict(s.last_stats()); })
       .def_prop_ro("memory_bytes",
-                   [](const Solver& s) {
+                   [](const PySolver& s) {
                      const MemoryUse m = s.memory();
                      nb::dict d;
                      d["particles"] = m.particle_bytes;
                      d["grid"] = m.grid_bytes;
                      return d;
                    })
-      .def_prop_ro("particle_count", [](const Solver& s) { return s.state().particles.count; })
+      .def_prop_ro("particle_count", [](const PySolver& s) { return s.state().particles.count; })
       .def_prop_ro("positions",
-                   [](const Solver& s) {
+                   [](const PySolver& s) {
                      const Particles& p = s.state().particles;
                      return view<float>(s, p.position.data(), {p.count, 3}, {1, std::int64_t(p.count)});
                    })
       .def_prop_ro("velocities",
-                   [](const Solver& s) {
+                   [](const PySolver& s) {
                      const Particles& p = s.state().particles;
                      return view<float>(s, p.velocity.data(), {p.count, 3}, {1, std::int64_t(p.count)});
                    })
       .def_prop_ro("particle_ids",
-                   [](const Solver& s) {
+                   [](const PySolver& s) {
                      const Particles& p = s.state().particles;
                      return view<std::uint32_t>(s, p.id.data(), {p.count}, {1});
                    })
-      .def_prop_ro("density", [](const Solver& s) { return grid_view(s, s.state().density); })
-      .def_prop_ro("cell_type", [](const Solver& s) { return grid_view(s, s.state().cell_type); })
-      .def_prop_ro("pressure", [](const Solver& s) { return grid_view(s, s.state().pressure); })
-      .def_prop_ro("u", [](const Solver& s) { return grid_view(s, s.state().velocity[0]); })
-      .def_prop_ro("v", [](const Solver& s) { return grid_view(s, s.state().velocity[1]); })
-      .def_prop_ro("w", [](const Solver& s) { return grid_view(s, s.state().velocity[2]); });
+      .def_prop_ro("density", [](const PySolver& s) { return grid_view(s, s.state().density); })
+      .def_prop_ro("cell_type", [](const PySolver& s) { return grid_view(s, s.state().cell_type); })
+      .def_prop_ro("pressure", [](const PySolver& s) { return grid_view(s, s.state().pressure); })
+      .def_prop_ro("u", [](const PySolver& s) { return grid_view(s, s.state().velocity[0]); })
+      .def_prop_ro("v", [](const PySolver& s) { return grid_view(s, s.state().velocity[1]); })
+      .def_prop_ro("w", [](const PySolver& s) { return grid_view(s, s.state().velocity[2]); });
 }
