@@ -31,7 +31,7 @@ STAGES = (
     "g2p",
     "advect",
 )
-#: Sub-stage timed inside "pressure" when the viscosity effect is on.
+#: Extra stage, timed on its own (between forces and pressure) when the viscosity effect is on.
 OPTIONAL_STAGES = ("viscosity",)
 
 #: Stage -> effect that enables it (stages not listed always run).
