@@ -149,6 +149,9 @@ class ReportBuild:
                           "density is rho/rho0 over fluid cells; divergence in units of U/h.")
         self.report.table("threshold_speedup", "Adaptive vs always: speed-up 1 - t_adaptive/t_always",
                           speedup_rows(results))
+        self.report.figure(threshold.step_time_figure(results), "threshold_step_time",
+                           "Time per step against simulated time, first run of each mode; dots: steps in "
+                           "which the density correction ran.")
         self.report.figure(threshold.max_density_figure(results), "threshold_max_density",
                            "Maximum rho/rho0 over fluid cells against time, per mode.")
         shown = set()

@@ -107,7 +107,9 @@ def full() -> Profile:
     return Profile(
         name="full",
         threshold=(
-            ThresholdSpec(_case("dense_blob"), "cpp", ("time.end=0.3",), "t <= 0.3 s, 1 thread", repeats=6,
+            # The correction triggers on most steps while the blob collapses (t < ~0.6 s) and on few
+            # after: a 1 s window holds both phases, as an animation of the scene would.
+            ThresholdSpec(_case("dense_blob"), "cpp", ("time.end=1.0",), "t <= 1 s, 1 thread", repeats=6,
                           threads=1),
             ThresholdSpec(_case("dam_break_2d"), "cpp", ("time.end=0.1",), "t <= 0.1 s, 1 thread", repeats=6,
                           threads=1),

@@ -238,3 +238,26 @@ def histogram_figure(result: ThresholdResult):
         ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+def step_time_figure(results: list[ThresholdResult]):
+    """ms per step against simulated time, per mode (first run); dots mark steps where the correction ran."""
+    fig, axes = plots.subplots(len(results), columns=2)
+    for ax, result in zip(axes, results):
+        for mode, runs in result.modes.items():
+            steps = runs.sampled.steps
+            t = np.array([row["time"] for row in steps])
+            ms = np.array([row["total_ms"] for row in steps])
+            ran = np.array([bool(row["dc_triggered"]) for row in steps])
+            colour = plots.mode_colour(mode)
+            ax.plot(t, ms, color=colour, linewidth=0.9, label=mode)
+            ax.plot(t[ran], ms[ran], ".", color=colour, markersize=3)
+        ax.set_title(f"{result.case_name} · {result.spec.solver} ({result.spec.variant})", fontsize=9)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("ms per step")
+        ax.set_yscale("log")
+        plots.plain_log_axis(ax.yaxis)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
