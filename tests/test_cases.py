@@ -147,3 +147,17 @@ def test_dense_blob_starts_several_times_over_rest_density():
     cells = np.floor(particles.positions / case.cell_size).astype(int)
     counts = np.bincount(np.ravel_multi_index(cells.T, case.cells))
     assert np.median(counts[counts > 0]) / case.particles_per_cell > 4.0
+
+
+def test_comparable_columns_are_metrics_csv_columns():
+    from flipbench.schema import COMPARABLE_COLUMNS
+
+    header = (ROOT / "docs" / "run-folder.md").read_text()
+    for column in COMPARABLE_COLUMNS:
+        assert f"`{column}`" in header, f"{column} is not documented as a metrics.csv column"
+
+
+def test_unknown_compare_column_is_refused_with_a_suggestion():
+    with pytest.raises(CaseError) as info:
+        load_case(ROOT / "cases" / "dam_break_2d", ["checks.compare={front_xx: 0.1}"])
+    assert "did you mean 'front_x'?" in str(info.value)

@@ -199,6 +199,16 @@ class ReferenceCheck(Strict):
     max_max: PositiveFloat | None = Field(None, description="Largest accepted pointwise error.")
 
 
+#: metrics.csv columns a cross-solver tolerance may name (plus level_<x> gauge columns);
+#: tests/test_cases.py checks this list against what the runner writes.
+COMPARABLE_COLUMNS = (
+    "particles", "particles_outside", "volume", "volume_drift", "fluid_cells",
+    "div_l2", "div_linf", "div_l2_norm", "div_linf_norm", "rho_p50", "rho_p95", "rho_p99",
+    "rho_max", "frac_rho_over_1p1", "speed_max", "kinetic_energy", "potential_energy",
+    "front_x", "column_height", "density_correction_steps",
+)
+
+
 class Checks(Strict):
     particle_count: Literal["exact", "none"] = Field("exact", description="Particle count check.")
     volume_drift_max: PositiveFloat | None = Field(
@@ -223,6 +233,19 @@ class Checks(Strict):
         default_factory=dict,
         description="Cross-solver tolerances per metrics.csv column (flipbench compare).",
     )
+
+    @field_validator("compare")
+    @classmethod
+    def _known_columns(cls, value: dict[str, float]) -> dict[str, float]:
+        import difflib
+        import re
+
+        for column in value:
+            if column not in COMPARABLE_COLUMNS and not re.fullmatch(r"level_[0-9.e+-]+", column):
+                close = difflib.get_close_matches(column, COMPARABLE_COLUMNS, n=1)
+                hint = f"did you mean '{close[0]}'?" if close else "see docs/run-folder.md"
+                raise ValueError(f"'{column}' is not a metrics.csv column ({hint})")
+        return value
 
 
 class Case(Strict):
