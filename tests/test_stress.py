@@ -215,15 +215,31 @@ def test_dt_far_above_cfl_is_clamped_to_exactly_the_cfl_step(solver):
     assert watched.steps["dt"].max() < case.time.dt_max / 100
 
 
-@pytest.mark.xfail(strict=True, reason="method bug (docs/method.md, closed full containers): the density "
-                   "solve pins the lowest fluid cell while its right-hand side does not sum to zero, so "
-                   "that cell becomes a sink; cell (0, 0, 0) reaches 14x rest density in 5 steps (reported)")
 @pytest.mark.parametrize("solver", ["cpp", "python"])
 def test_full_box_stays_near_rest_density(solver):
     case = _case("full_box")
     particles = seed_particles(case)
     watched = stability.watch(make_solver(solver, case, particles, threads=1), case, 10, particles.count)
     assert watched.metrics["rho_max"].max() <= case.checks.density_max
+
+
+@pytest.mark.parametrize("solver", ["cpp", "python"])
+def test_density_correction_in_a_full_closed_box_never_concentrates_particles(solver):
+    # docs/method.md, closed containers: the rhs loses its mean, so the pinned cell is no sink (it
+    # was: cell (0, 0, 0) gathered ~115 of 4096 particles in 5 steps) and over-dense cells spread out.
+    case = load_case(STRESS_CASES["full_box"], ["density_correction.mode=always"]).case
+    particles = seed_particles(case)
+    sim = make_solver(solver, case, particles, threads=1)
+    sim.step()
+    first_max = float(np.max(sim.density))
+    assert first_max > case.density_correction.alpha  # the jittered seeding leaves cells to correct
+    for _ in range(10):
+        stats = sim.step()
+        assert stats["dc_triggered"] and stats["dc_solve_cells"] == math.prod(case.domain.cells)
+        counts = metrics.particle_counts(np.asarray(sim.positions), case)
+        assert counts.max() <= 2 * case.particles_per_cell
+        assert np.max(sim.density) <= first_max
+    assert np.max(sim.density) < case.density_correction.alpha
 
 
 def test_tube_column_really_falls_and_lands():

@@ -28,7 +28,8 @@ void dilate(const Dims& d, std::vector<std::uint8_t>& mask, int radius, int thre
   }
 }
 
-void select_solve_cells(State& s) {
+// Marks the solve cells and returns how many there are (before any pinning).
+long select_solve_cells(State& s) {
   std::vector<std::uint8_t>& solve = s.dc->solve_cell.data;
   const DensityCorrectionSettings& dc = s.config.density_correction;
   if (dc.scope == DensityScope::local) {
@@ -37,7 +38,12 @@ void select_solve_cells(State& s) {
   } else {
     std::fill(solve.begin(), solve.end(), 1);
   }
-  for (std::size_t c = 0; c < solve.size(); ++c) solve[c] = solve[c] && s.cell_type[c] == kFluid;
+  long count = 0;
+  for (std::size_t c = 0; c < solve.size(); ++c) {
+    solve[c] = solve[c] && s.cell_type[c] == kFluid;
+    count += solve[c];
+  }
+  return count;
 }
 
 // sum over non-solid neighbours of (q_i - q_n) = h^2 max(0, rho_i/rho0 - 1).
@@ -81,11 +87,10 @@ void correct_density(State& s) {
   st.dc_cells_over = mark_cells_over_threshold(s, s.dc->triggered);
   st.dc_triggered = dc.mode == DensityMode::always || (dc.mode == DensityMode::adaptive && st.dc_cells_over > 0);
   if (!st.dc_triggered) return;
-  select_solve_cells(s);
+  st.dc_solve_cells = select_solve_cells(s);
   PoissonWorkspace& ws = poisson_workspace(s);
   assemble_density_system(s, ws);
   const SolveResult result = solve_pcg(ws, dc.solve, s.threads);
-  st.dc_solve_cells = long(ws.cells.size());
   st.dc_iterations = result.iterations;
   st.dc_residual = result.residual;
   if (result.iterations == 0) return;  // q = 0: nothing moves

@@ -84,19 +84,39 @@ void PoissonWorkspace::reset(const Dims& d, double diagonal_shift) {
 namespace {
 
 // docs/method.md, "Closed, completely filled containers": a pure-Neumann system
-// (no unknown has an open neighbour outside the set) is singular; the unknown
-// with the lowest index is fixed at 0 and its equation dropped.
-void pin_if_closed(PoissonWorkspace& ws) {
+// (no unknown has an open neighbour outside the set) is singular.
+bool is_closed(const PoissonWorkspace& ws) {
   const std::ptrdiff_t st[3] = {ws.dims.stride(0), ws.dims.stride(1), ws.dims.stride(2)};
-  std::size_t first = ws.unknown.size();
   for (std::size_t i = 0; i < ws.unknown.size(); ++i) {
     if (!ws.unknown[i]) continue;
-    if (first == ws.unknown.size()) first = i;
     for (int a = 0; a < 3; ++a)
       for (int up = 0; up < 2; ++up)
-        if ((ws.open[i] & neighbour_bit(a, up)) && !ws.unknown[up ? i + st[a] : i - st[a]]) return;
+        if ((ws.open[i] & neighbour_bit(a, up)) && !ws.unknown[up ? i + st[a] : i - st[a]]) return false;
   }
-  if (first < ws.unknown.size()) ws.unknown[first] = 0;  // now a Dirichlet neighbour of the rest
+  return true;
+}
+
+// A closed system is solvable only if its right-hand side sums to zero. The
+// pressure's does (zero flux through solid faces); the density solve's
+// max(0, ratio - 1) does not, and without this the pinned cell would absorb
+// the whole excess and become a sink. Subtracting the mean over the set makes
+// over-dense cells push and the rest absorb; then the unknown with the lowest
+// index is fixed at 0 and its equation dropped (it holds anyway).
+void pin_if_closed(PoissonWorkspace& ws) {
+  if (!is_closed(ws)) return;
+  double sum = 0.0;
+  std::size_t count = 0, first = ws.unknown.size();
+  for (std::size_t i = 0; i < ws.unknown.size(); ++i)
+    if (ws.unknown[i]) {
+      sum += ws.b[i];
+      ++count;
+      first = std::min(first, i);
+    }
+  if (count == 0) return;
+  const double mean = sum / double(count);
+  for (std::size_t i = 0; i < ws.unknown.size(); ++i)
+    if (ws.unknown[i]) ws.b[i] -= mean;
+  ws.unknown[first] = 0;  // now a Dirichlet neighbour of the rest
 }
 
 }  // namespace

@@ -68,5 +68,38 @@ TEST(DensityCorrection, VelocitiesAreNotChanged) {
   }
 }
 
+// docs/method.md "Closed, completely filled containers": the density solve's
+// right-hand side loses its mean there, so the pinned cell is no sink (it was:
+// cell (0, 0, 0) gathered ~115 of 4096 particles in 5 steps) and over-dense
+// cells spread into the rest of the box.
+TEST(DensityCorrection, InAFullClosedBoxNeverConcentratesParticles) {
+  testing::Scene s = testing::make_scene(8, 8, 8, 0.01);
+  s.config.particles_per_cell = 8;
+  s.config.density_correction_on = true;
+  s.config.density_correction.mode = DensityMode::always;
+  s.config.density_correction.solve = {1e-4, 200, Preconditioner::mic0};
+  testing::add_box(s, {0.0, 0.0, 0.0}, {0.08, 0.08, 0.08});
+  Solver solver = s.solver();
+  solver.step();
+  const float first_max = max_density(solver.state());
+  ASSERT_GT(first_max, 1.05f);  // the jittered seeding leaves cells to correct
+  for (int n = 0; n < 10; ++n) {
+    solver.step();
+    const State& st = solver.state();
+    ASSERT_TRUE(st.stats.dc_triggered);
+    EXPECT_EQ(st.stats.dc_solve_cells, 8 * 8 * 8);
+    std::vector<int> count(st.cells.size(), 0);
+    for (std::size_t q = 0; q < st.particles.count; ++q) {
+      int ijk[3];
+      for (int a = 0; a < 3; ++a)
+        ijk[a] = std::clamp(int(st.particles.pos(a)[q] / st.h), 0, st.cells.extent(a) - 1);
+      ++count[st.cells.index(ijk[0], ijk[1], ijk[2])];
+    }
+    EXPECT_LE(*std::max_element(count.begin(), count.end()), 2 * 8) << "step " << n;
+    EXPECT_LE(max_density(st), first_max) << "step " << n;
+  }
+  EXPECT_LT(max_density(solver.state()), 1.05f);
+}
+
 }  // namespace
 }  // namespace flipcore

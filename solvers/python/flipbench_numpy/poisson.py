@@ -5,8 +5,9 @@ sum over non-solid neighbours n of (x_i - x_n) = h^2 * rhs_i on the solve
 cells, x_n = 0 for neighbours outside the solve set (Dirichlet), solid
 neighbours left out (Neumann). Closed, completely filled containers (no
 solve cell has a non-solid neighbour outside the set) are singular: the
-solve cell with the lowest flat index is pinned to 0 and its equation dropped
-(method.md, "Closed, completely filled containers").
+right-hand side has its mean over the solve set subtracted (so the system is
+consistent), then the solve cell with the lowest flat index is pinned to 0
+and its equation dropped (method.md, "Closed, completely filled containers").
 """
 
 from __future__ import annotations
@@ -91,8 +92,16 @@ class PoissonSolver:
         return self._systems[key]
 
     def solve(self, solve: np.ndarray, rhs: np.ndarray, settings):
-        """x on the solve cells (0 elsewhere) for the matrix above and h^2 * rhs."""
+        """x on the solve cells (0 elsewhere) for the matrix above and h^2 * rhs.
+
+        A closed set's rhs loses its mean first: the density solve's
+        max(0, ratio - 1) does not sum to zero, and without this the pinned
+        cell would absorb the whole excess (a sink); over-dense cells push and
+        the rest absorb instead. The pressure's rhs already sums to zero.
+        """
         system = self.system(solve, settings.preconditioner)
+        if np.count_nonzero(system.matrix.unknown) < np.count_nonzero(solve):  # closed: one cell pinned
+            rhs = rhs - rhs[solve].mean()
         return system.solve(self.grid.h**2 * np.where(system.matrix.unknown, rhs, 0.0), settings)
 
 
