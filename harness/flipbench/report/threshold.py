@@ -255,9 +255,8 @@ def step_time_figure(results: list[ThresholdResult]):
         ax.set_title(f"{result.case_name} · {result.spec.solver} ({result.spec.variant})", fontsize=9)
         ax.set_xlabel("time [s]")
         ax.set_ylabel("ms per step")
-        ax.set_yscale("log")
-        plots.plain_log_axis(ax.yaxis)
-        ax.grid(alpha=0.3, which="both")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
