@@ -202,7 +202,9 @@ class ReportBuild:
             f"{outcome.cached} from the cache in {cache.name}/, {outcome.failed} failed"
             f"{', on ' + self.scheduler if self.scheduler else ''}). Cost is the solver's step time per "
             f"simulated second; errors are RMS against the references of the validation module, in "
-            f"their non-dimensional units.")
+            f"their non-dimensional units. Each point runs once and points are not interleaved, so on a "
+            f"shared machine cost differences of a few tens of percent can be load, not the setting; "
+            f"the errors are deterministic.")
         full = results_table(outcome.records)
         output.write_csv(self.out / "accuracy_points_full.csv", full)
         self.report.table("accuracy_points", "Every sweep point (all columns: accuracy_points_full.csv)",
