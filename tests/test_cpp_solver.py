@@ -191,7 +191,7 @@ def test_a_second_thread_cannot_step_a_solver_that_is_running(small_case):
     def work():
         started.set()
         try:
-            s.advance_to(0.2)
+            s.advance_to(2.0)  # ~1000 steps: far longer than the main thread's 50 ms wait
         except RuntimeError as exc:  # only if the main thread got in first
             errors.append(exc)
 
@@ -202,7 +202,7 @@ def test_a_second_thread_cannot_step_a_solver_that_is_running(small_case):
     with pytest.raises(RuntimeError, match="already running in another thread"):
         s.step()
     worker.join()
-    assert not errors and s.time == 0.2
+    assert not errors and s.time == 2.0
 
 
 def _run(case, threads, steps):

@@ -55,7 +55,16 @@ def default_threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+#: libgomp reads its wait policy once, when flipbench._core loads it. Its default
+#: spins idle threads between parallel regions, which on a shared machine
+#: steals the cores the other thread needs (dense_blob on 2 threads under load:
+#: 50.5 ms/step spinning, 28.8 passive, solvers/cpp/README.md). A policy the
+#: user set wins.
+OMP_WAIT_POLICY = "passive"
+
+
 def _core_module():
+    os.environ.setdefault("OMP_WAIT_POLICY", OMP_WAIT_POLICY)
     from . import _core  # built by `pip install .` (scikit-build-core + nanobind)
 
     return _core

@@ -97,7 +97,8 @@ void correct_density(State& s) {
   for (Field<float>& f : s.dc->displacement) f.fill(0.0f);
   subtract_cell_gradient(s, ws.x, -1.0, s.dc->displacement);
   displace_particles(s);
-  s.sort.valid = false;
+  // The moves are small (mostly under a cell): usually P2G can skip its re-sort.
+  s.sort.valid = particles_stay_in_sorted_slabs(s);
   s.grid_velocity_at_particle_valid = false;
 }
 

@@ -1,6 +1,6 @@
 #pragma once
 // Lock-free parallel scatter: particles are sorted by cell (sort.cpp) into slabs
-// two cells thick; all even slabs scatter in parallel, then all odd ones. Each
+// four cells thick (state.cpp); all even slabs scatter in parallel, then all odd ones. Each
 // slab is walked in sorted order by one thread, so every node receives its
 // contributions in the same order whatever the thread count.
 #include <algorithm>

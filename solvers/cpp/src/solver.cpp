@@ -57,7 +57,7 @@ MemoryUse memory_use(const State& s) {
                   bytes(s.cell_type.data) + bytes(s.particle_count.data) + bytes(s.weight_sum.data) +
                   bytes(s.density.data) + bytes(s.pressure.data);
   for (int a = 0; a < 3; ++a)
-    g += bytes(s.velocity[a].data) + bytes(s.velocity_old[a].data) + bytes(s.flip_blend[a].data) + bytes(s.accumulator[a]) +
+    g += bytes(s.velocity[a].data) + bytes(s.velocity_old[a].data) + bytes(s.flip_pairs[a]) + bytes(s.accumulator[a]) +
          bytes(s.face_flags[a].data) + bytes(s.extrapolation_scratch[a].data) + bytes(s.face_valid[a].data);
   if (s.dc) {
     g += bytes(s.dc->solve_cell.data) + bytes(s.dc->triggered.data);

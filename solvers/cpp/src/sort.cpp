@@ -10,6 +10,10 @@
 namespace flipcore {
 namespace {
 
+// How many cells a particle may leave its sorted slab by and still scatter
+// without a race (state.cpp sizes the slabs for it).
+constexpr int kSlabSlack = 1;
+
 int cell_coordinate(float x, float inv_h, int n) {
   // Positions are finite and >= 0 (kept inside), so truncation is floor.
   const float g = x * inv_h;
@@ -78,6 +82,27 @@ void permute_blocks(T* data, std::size_t blocks, std::size_t n, const std::uint3
 }
 
 }  // namespace
+
+bool particles_stay_in_sorted_slabs(const State& s) {
+  const CellSort& sort = s.sort;
+  if (!sort.valid) return false;
+  const int axis = sort.slab_axis, extent = s.cells.extent(axis);
+  const std::size_t plane = std::size_t(s.cells.extent(sort.key_axes[0])) * s.cells.extent(sort.key_axes[1]);
+  const float* x = s.particles.pos(axis);
+  std::vector<std::uint8_t> slab_holds(std::size_t(sort.slab_count), 1);
+  parallel_for(slab_holds.size(), s.threads, [&](std::size_t slab) {
+    const int first = int(slab) * sort.slab_thickness;
+    const int last = std::min(extent, first + sort.slab_thickness);
+    const std::size_t end = sort.bucket_start[std::size_t(last) * plane];
+    bool holds = true;
+    for (std::size_t q = sort.bucket_start[std::size_t(first) * plane]; q < end; ++q) {
+      const int c = cell_coordinate(x[q], s.inv_h, extent);
+      holds &= c >= first - kSlabSlack && c < last + kSlabSlack;
+    }
+    slab_holds[slab] = holds;
+  }, 2);
+  return std::all_of(slab_holds.begin(), slab_holds.end(), [](std::uint8_t h) { return h != 0; });
+}
 
 void sort_particles_by_cell(State& s) {
   CellSort& sort = s.sort;

@@ -79,9 +79,11 @@ void configure_sort(State& s) {
   for (int a = 0; a < 3; ++a)
     if (a != axis) sort.key_axes[slot++] = a;
   sort.key_axes[2] = axis;
-  // A particle in cell c scatters to nodes c-1 .. c+1 along the slab axis, so
-  // slabs of 2 cells keep same-parity slabs apart.
-  sort.slab_thickness = 2;
+  // A particle in cell c scatters to nodes c-1 .. c+1 along the slab axis. A
+  // slab of T cells whose particles may have drifted one cell out of it (the
+  // density correction's moves, sort.cpp) reaches nodes sT-2 .. sT+T+1, so
+  // T = 4 keeps same-parity slabs apart.
+  sort.slab_thickness = 4;
   sort.slab_count = (s.cells.extent(axis) + sort.slab_thickness - 1) / sort.slab_thickness;
   sort.bucket_start.assign(s.cells.size() + 1, 0);
   sort.valid = false;
@@ -113,7 +115,7 @@ void initialize_state(State& s, const Config& config, const float* positions, co
     s.accumulator[a].assign(d.size(), FaceAccumulator{0.0, 0.0});
     if (config.transfer == Transfer::flip) {
       s.velocity_old[a] = Field<float>(d, 0.0f);
-      s.flip_blend[a] = Field<float>(d, 0.0f);
+      s.flip_pairs[a].assign(2 * d.size(), 0.0f);
     }
   }
   if (config.density_correction_on && config.density_correction.mode != DensityMode::off) {

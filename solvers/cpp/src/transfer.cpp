@@ -25,26 +25,48 @@ AffineOffsets affine_offsets(const Stencil& st, int component, const float x[3],
   return o;
 }
 
+// {weight, weighted velocity} as one 2-wide double vector (GCC/Clang vector
+// extension: SSE2 on x86-64), so each node costs one multiply and one add.
+using WeightPair = double __attribute__((vector_size(16)));
+
+inline void accumulate(FaceAccumulator* slot, WeightPair add) {
+  WeightPair sum;
+  std::memcpy(&sum, slot, sizeof sum);  // FaceAccumulator is only 8-byte aligned
+  sum += add;
+  std::memcpy(slot, &sum, sizeof sum);
+}
+
+// Adds w_n * {1, v} to the eight nodes of `c`, in corner order (x fastest); the
+// weights are the float64 products of corner_weights, so sums are unchanged.
+inline void scatter_value(FaceAccumulator* node, const Corners& c, double v) {
+  const WeightPair value = {1.0, v};
+  const double wx0 = 1.0 - double(c.fx), wx1 = c.fx;
+  const double wy[2] = {1.0 - double(c.fy), double(c.fy)}, wz[2] = {1.0 - double(c.fz), double(c.fz)};
+  for (int z = 0; z < 2; ++z)
+    for (int y = 0; y < 2; ++y) {
+      const double wyz = wy[y] * wz[z];
+      FaceAccumulator* row = node + (y ? c.dy : 0) + (z ? c.dz : 0);
+      accumulate(row, (wx0 * wyz) * value);
+      accumulate(row + c.dx, (wx1 * wyz) * value);
+    }
+}
+
 void scatter_particle(State& s, std::size_t q, bool apic) {
   const Particles& p = s.particles;
   const float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
   const Stencil st = make_stencil(x, s.inv_h, s.cells);
   for (int a = 0; a < 3; ++a) {
     const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
+    FaceAccumulator* node = s.accumulator[a].data() + c.base;
+    const double v = p.vel(a)[q];
+    if (!apic) {
+      scatter_value(node, c, v);
+      continue;
+    }
     double w[8];
     std::size_t offset[8];
     corner_weights(c, w);
     corner_offsets(c, offset);
-    FaceAccumulator* node = s.accumulator[a].data() + c.base;
-    const double v = p.vel(a)[q];
-    if (!apic) {
-      for (int n = 0; n < 8; ++n) {
-        FaceAccumulator& slot = node[offset[n]];
-        slot.weight += w[n];
-        slot.weighted_velocity += w[n] * v;
-      }
-      continue;
-    }
     const AffineOffsets o = affine_offsets(st, a, x, s.h);
     const float ca[3] = {p.c(a, 0)[q], p.c(a, 1)[q], p.c(a, 2)[q]};
     for (int n = 0; n < 8; ++n) {
@@ -97,23 +119,75 @@ void particles_to_grid(State& s) {
   zero_solid_faces(s);
 }
 
+namespace {
+
 // FLIP's v = r (v + I(u - u_old)) + (1 - r) I(u) equals r v + I(u - r u_old):
-// one interpolation of a blended grid instead of two.
-void blend_flip_grid(State& s, float r) {
+// one interpolation of a blended grid instead of two. It is stored next to u so
+// that G2P interpolates I(u) (the PIC value, rk2's first stage) and the blend
+// together.
+void pair_flip_grid(State& s, float r) {
   for (int a = 0; a < 3; ++a) {
     const float* u = s.velocity[a].data.data();
     const float* old = s.velocity_old[a].data.data();
-    float* blend = s.flip_blend[a].data.data();
-    parallel_for(s.velocity[a].size(), s.threads, [&](std::size_t f) { blend[f] = u[f] - r * old[f]; });
+    float* pair = s.flip_pairs[a].data();
+    parallel_for(s.velocity[a].size(), s.threads, [&](std::size_t f) {
+      pair[2 * f] = u[f];
+      pair[2 * f + 1] = u[f] - r * old[f];
+    });
   }
 }
+
+// Two floats per lane pair (GCC/Clang vector extension; SSE on x86-64): the
+// same float operations as the scalar interpolation, on both values at once.
+using FloatPair = float __attribute__((vector_size(8)));
+
+inline FloatPair load_pair(const float* pairs, std::size_t node) {
+  FloatPair v;
+  std::memcpy(&v, pairs + 2 * node, sizeof v);
+  return v;
+}
+
+inline FloatPair lerp_pair(FloatPair a, FloatPair b, float f) { return a + f * (b - a); }
+
+// {I(u), I(blend)} at one sample, nested lerps in the order of interpolate().
+inline FloatPair interpolate_pair(const float* pairs, const Corners& c) {
+  const std::size_t b = c.base;
+  const FloatPair c00 = lerp_pair(load_pair(pairs, b), load_pair(pairs, b + c.dx), c.fx);
+  const FloatPair c10 = lerp_pair(load_pair(pairs, b + c.dy), load_pair(pairs, b + c.dx + c.dy), c.fx);
+  const FloatPair c01 = lerp_pair(load_pair(pairs, b + c.dz), load_pair(pairs, b + c.dx + c.dz), c.fx);
+  const FloatPair c11 =
+      lerp_pair(load_pair(pairs, b + c.dy + c.dz), load_pair(pairs, b + c.dx + c.dy + c.dz), c.fx);
+  return lerp_pair(lerp_pair(c00, c10, c.fy), lerp_pair(c01, c11, c.fy), c.fz);
+}
+
+void grid_to_particles_flip(State& s, float* sampled) {
+  Particles& p = s.particles;
+  const float r = float(s.config.flip_ratio);
+  pair_flip_grid(s, r);
+  parallel_for(p.count, s.threads, [&](std::size_t q) {
+    const float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
+    const Stencil st = make_stencil(x, s.inv_h, s.cells);
+    for (int a = 0; a < 3; ++a) {
+      const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
+      const FloatPair both = interpolate_pair(s.flip_pairs[a].data(), c);
+      if (sampled) sampled[a * p.count + q] = both[0];
+      float& v = p.vel(a)[q];
+      v = r * v + both[1];
+    }
+  });
+}
+
+}  // namespace
 
 void grid_to_particles(State& s) {
   Particles& p = s.particles;
   const Transfer scheme = s.config.transfer;
-  const float r = float(s.config.flip_ratio);
-  if (scheme == Transfer::flip) blend_flip_grid(s, r);
   float* sampled = s.grid_velocity_at_particle.empty() ? nullptr : s.grid_velocity_at_particle.data();
+  s.grid_velocity_at_particle_valid = sampled != nullptr;
+  if (scheme == Transfer::flip) {
+    grid_to_particles_flip(s, sampled);
+    return;
+  }
   parallel_for(p.count, s.threads, [&](std::size_t q) {
     const float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
     const Stencil st = make_stencil(x, s.inv_h, s.cells);
@@ -122,20 +196,14 @@ void grid_to_particles(State& s) {
       const CornerValues nodes = load_corners(s.velocity[a].data.data(), c);
       const float pic = interpolate(nodes, c);
       if (sampled) sampled[a * p.count + q] = pic;
-      float& v = p.vel(a)[q];
-      if (scheme == Transfer::pic) {
-        v = pic;
-      } else if (scheme == Transfer::flip) {
-        v = r * v + gather(s.flip_blend[a].data.data(), c);
-      } else {
-        v = pic;
+      p.vel(a)[q] = pic;
+      if (scheme == Transfer::apic) {
         float grad[3];
         interpolant_gradient(nodes, c, s.inv_h, grad);
         for (int b = 0; b < 3; ++b) p.c(a, b)[q] = grad[b];
       }
     }
   });
-  s.grid_velocity_at_particle_valid = sampled != nullptr;
 }
 
 void apply_gravity(State& s) {

@@ -10,6 +10,9 @@ namespace flipcore {
 // 1. density_estimate: sort particles by cell, count N_i, classify cells, splat
 //    rho_i / rho0 with cell-centre weights.
 void sort_particles_by_cell(State& state);
+// After particles moved: whether each still lies in the slab it was sorted into,
+// so the colored scatter stays race-free and deterministic without a new sort.
+bool particles_stay_in_sorted_slabs(const State& state);
 void classify_cells(State& state);
 void estimate_density(State& state);
 void density_estimate_stage(State& state);

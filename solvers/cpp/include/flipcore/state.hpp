@@ -29,9 +29,9 @@ struct FaceAccumulator {
 struct CellSort {
   int slab_axis = 2;
   std::array<int, 3> key_axes{0, 1, 2};  // fastest .. slowest (the slab axis)
-  int slab_thickness = 2;
+  int slab_thickness = 4;
   int slab_count = 1;
-  bool valid = false;  // particles still sit in the slabs they were sorted into
+  bool valid = false;  // particles still lie within one cell of the slabs they were sorted into
   std::vector<std::uint32_t> key;
   std::vector<std::uint32_t> destination;
   std::vector<std::uint32_t> bucket_start;  // per key, plus one end entry
@@ -72,7 +72,9 @@ struct State {
   std::vector<float> grid_velocity_at_particle;  // 3N
   bool grid_velocity_at_particle_valid = false;
   FaceFields velocity_old;  // FLIP only
-  FaceFields flip_blend;    // FLIP only: u - flip_ratio * u_old, for G2P
+  // FLIP only: per face the pair {u, u - flip_ratio * u_old} (2 floats, face
+  // index 2f), so G2P reads both with one stencil and one load per node.
+  std::array<std::vector<float>, 3> flip_pairs;
   std::array<std::vector<FaceAccumulator>, 3> accumulator;
   std::array<Field<std::uint8_t>, 3> face_flags;
   Field<float> pressure;
