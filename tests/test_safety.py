@@ -173,8 +173,6 @@ studies:
 """
 
 
-@pytest.mark.xfail(strict=True, reason="sweep.py bug: the sweep file's `name` is not validated and "
-                   "`flipbench sweep` writes OUT/<name>/, so name: ../../x escapes --out (reported)")
 @pytest.mark.parametrize("name", ["../../escaped", "{tmp}/absolute_escaped"])
 def test_sweep_name_cannot_escape_the_output_folder(tmp_path, name):
     (tmp_path / "work").mkdir()

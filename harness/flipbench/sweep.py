@@ -33,6 +33,7 @@ import itertools
 import json
 import multiprocessing
 import os
+import re
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -194,7 +195,10 @@ def load_sweep(path: str | os.PathLike) -> Sweep:
     threads = data.get("threads", 1)
     if threads is not None and (not isinstance(threads, int) or threads < 1):
         raise SweepError(f"{file}: threads: must be a positive integer or null")
-    sweep = Sweep(str(data.get("name", path.stem)), path, threads)
+    name = str(data.get("name", path.stem))
+    if not re.fullmatch(r"[A-Za-z0-9_\-]+", name):  # it names the result folder: no paths
+        raise SweepError(f"{file}: name: {name!r} must match [A-Za-z0-9_-]+ (it names DIR/<name>/)")
+    sweep = Sweep(name, path, threads)
     for index, study in enumerate(studies):
         sweep.points.extend(_study_points(study, index, path.parent, file, threads))
     return sweep
