@@ -13,6 +13,7 @@ constexpr int kObstaclePasses = 3;  // enough for touching boxes (docs/method.md
 
 void sample_grid_velocity(const State& s, const float x[3], float out[3]) {
   const Stencil st = make_stencil(x, s.inv_h, s.cells);
+  #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
   for (int a = 0; a < 3; ++a) {
     const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
     out[a] = gather(s.velocity[a].data.data(), c);
@@ -43,15 +44,8 @@ int push_out_of_box(const SolidBox& box, float x[3], double eps, const std::arra
 
 }  // namespace
 
-void keep_particle_inside(const State& s, float x[3], float v[3]) {
+void push_out_of_obstacles(const State& s, float x[3], float v[3]) {
   const double eps = 1e-3 * s.h;
-  for (int a = 0; a < 3; ++a) {
-    const float lo = float(eps), hi = float(s.extent[a] - eps);
-    const bool low = !(x[a] >= lo), high = x[a] > hi;  // NaN counts as low: never left outside
-    if (!low && !high) continue;
-    x[a] = low ? lo : hi;
-    if (v) v[a] = 0.0f;
-  }
   for (int pass = 0; pass < kObstaclePasses; ++pass) {
     bool moved = false;
     for (const SolidBox& box : s.config.obstacles) {

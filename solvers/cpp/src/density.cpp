@@ -50,12 +50,16 @@ void estimate_density(State& s) {
       AxisWeight w[3];
       for (int a = 0; a < 3; ++a) w[a] = axis_weight(x[a] * s.inv_h, 0.5f, s.cells.extent(a));
       const Corners c = corners(s.cells, w[0], w[1], w[2]);
-      double weight[8];
-      std::size_t offset[8];
-      corner_weights(c, weight);
-      corner_offsets(c, offset);
-      double* node = sum + c.base;
-      for (int n = 0; n < 8; ++n) node[offset[n]] += weight[n];
+      // corner_weights' float64 products, added in corner order (x fastest).
+      const double wx0 = 1.0 - double(c.fx), wx1 = c.fx;
+      const double wy[2] = {1.0 - double(c.fy), double(c.fy)}, wz[2] = {1.0 - double(c.fz), double(c.fz)};
+      for (int z = 0; z < 2; ++z)
+        for (int y = 0; y < 2; ++y) {
+          const double wyz = wy[y] * wz[z];
+          double* row = sum + c.base + (y ? c.dy : 0) + (z ? c.dz : 0);
+          row[0] += wx0 * wyz;
+          row[c.dx] += wx1 * wyz;
+        }
     }
   });
   const double inv_n = 1.0 / s.config.particles_per_cell;

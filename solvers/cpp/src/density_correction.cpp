@@ -70,6 +70,7 @@ void displace_particles(State& s) {
     float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
     const Stencil st = make_stencil(x, s.inv_h, s.cells);
     float moved[3];
+    #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
     for (int a = 0; a < 3; ++a) {
       const Corners c = corners(g[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
       moved[a] = x[a] - gather(g[a].data.data(), c);

@@ -38,13 +38,26 @@ struct Stencil {
   }
 };
 
+// Both weights of one axis with n cells, bounding g once: the faces (offset 0,
+// nodes 0..n) exactly as axis_weight(g, 0, n + 1), and the cell centres (offset
+// 0.5, nodes 0..n-1) exactly as axis_weight(g, 0.5, n) wherever g lies within
+// half a cell of the grid. Further out both centre nodes clamp to one end, as
+// there, and the fraction has no effect. Branch-free: a data-dependent branch
+// on the fraction is mispredicted half the time.
+inline void face_and_centre_weights(float g, int n, AxisWeight& normal, AxisWeight& centre) {
+  if (!(g >= -1.0f)) g = -1.0f;
+  if (g > float(n + 1)) g = float(n + 1);
+  const int i0 = static_cast<int>(g + 1.0f) - 1;  // floor for g >= -1 (see axis_weight)
+  normal = {std::min(std::max(i0, 0), n), std::min(i0 + 1, n), g - float(i0)};
+  // axis_weight's floor of g - 0.5: (g - 0.5) + 1 rounds as g + 0.5 does.
+  const int c0 = static_cast<int>(g + 0.5f) - 1;
+  centre = {std::min(std::max(c0, 0), n - 1), std::min(std::max(c0 + 1, 0), n - 1), (g - 0.5f) - float(c0)};
+}
+
 inline Stencil make_stencil(const float x[3], float inv_h, const Dims& cells) {
   Stencil s;
-  for (int a = 0; a < 3; ++a) {
-    const float g = x[a] * inv_h;
-    s.centre[a] = axis_weight(g, 0.5f, cells.extent(a));
-    s.normal[a] = axis_weight(g, 0.0f, cells.extent(a) + 1);
-  }
+  #pragma GCC unroll 3  // three axes: unrolled, so the weights stay in registers
+  for (int a = 0; a < 3; ++a) face_and_centre_weights(x[a] * inv_h, cells.extent(a), s.normal[a], s.centre[a]);
   return s;
 }
 

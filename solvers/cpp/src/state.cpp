@@ -99,7 +99,12 @@ void initialize_state(State& s, const Config& config, const float* positions, co
   s.cells = Dims{config.cells[0], config.cells[1], config.cells[2]};
   s.h = config.h;
   s.inv_h = static_cast<float>(1.0 / config.h);
-  for (int a = 0; a < 3; ++a) s.extent[a] = config.cells[a] * config.h;
+  for (int a = 0; a < 3; ++a) {
+    s.extent[a] = config.cells[a] * config.h;
+    const double eps = 1e-3 * config.h;  // docs/method.md stage 8
+    s.inside_min[a] = float(eps);
+    s.inside_max[a] = float(s.extent[a] - eps);
+  }
   s.threads = threads < 1 ? 1 : threads;
   load_particles(s, positions, velocities, count);
   mark_obstacle_cells(s);

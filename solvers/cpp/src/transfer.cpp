@@ -55,6 +55,7 @@ void scatter_particle(State& s, std::size_t q, bool apic) {
   const Particles& p = s.particles;
   const float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
   const Stencil st = make_stencil(x, s.inv_h, s.cells);
+  #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
   for (int a = 0; a < 3; ++a) {
     const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
     FaceAccumulator* node = s.accumulator[a].data() + c.base;
@@ -167,6 +168,7 @@ void grid_to_particles_flip(State& s, float* sampled) {
   parallel_for(p.count, s.threads, [&](std::size_t q) {
     const float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
     const Stencil st = make_stencil(x, s.inv_h, s.cells);
+    #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
     for (int a = 0; a < 3; ++a) {
       const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
       const FloatPair both = interpolate_pair(s.flip_pairs[a].data(), c);

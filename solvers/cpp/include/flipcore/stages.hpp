@@ -41,6 +41,16 @@ void advect_particles(State& state);
 // Largest |divergence| over FLUID cells [1/s] of the current face velocities.
 double max_fluid_divergence(const State& state);
 
-void keep_particle_inside(const State& state, float position[3], float velocity[3]);
+void push_out_of_obstacles(const State& state, float position[3], float velocity[3]);
+inline void keep_particle_inside(const State& state, float position[3], float velocity[3]) {
+  for (int a = 0; a < 3; ++a) {
+    const float x = position[a];
+    const bool low = !(x >= state.inside_min[a]), high = x > state.inside_max[a];  // NaN counts as low
+    if (!low && !high) continue;
+    position[a] = low ? state.inside_min[a] : state.inside_max[a];
+    if (velocity) velocity[a] = 0.0f;
+  }
+  if (!state.config.obstacles.empty()) push_out_of_obstacles(state, position, velocity);
+}
 
 }  // namespace flipcore

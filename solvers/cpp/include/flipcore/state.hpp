@@ -54,6 +54,8 @@ struct State {
   double h = 1.0;
   float inv_h = 1.0f;
   std::array<double, 3> extent{};  // domain size [m]
+  // Stage 8's clamp range per axis, [eps, L - eps] with eps = 1e-3 h, as float.
+  std::array<float, 3> inside_min{}, inside_max{};
   int threads = 1;
 
   Particles particles;
