@@ -1,5 +1,7 @@
 // Stage 6: extend the face velocities two layers into air, so that particles
 // near the surface read defined values (docs/method.md, "extrapolate").
+#include <vector>
+
 #include "flipcore/stages.hpp"
 #include "parallel.hpp"
 
@@ -8,20 +10,26 @@ namespace {
 
 constexpr int kLayers = 2;
 
+// A face a layer makes valid, and its value (the mean of its valid neighbours).
+struct Update {
+  std::size_t face;
+  float value;
+};
+
 void extrapolate_component(State& s, int a) {
   Field<float>& u = s.velocity[a];
   const Dims d = u.dims;
   Field<std::uint8_t>& valid = s.face_valid[a];
-  Field<float>& next = s.extrapolation_scratch[a];
   if (valid.size() != d.size()) valid = Field<std::uint8_t>(d, 0);
   const std::uint8_t* flags = s.face_flags[a].data.data();
   parallel_for(d.size(), s.threads, [&](std::size_t f) { valid[f] = (flags[f] & kFaceFluidAdjacent) ? 1 : 0; });
-  std::vector<std::uint8_t> next_valid;
+  // Each layer reads only the previous layer's values, so its new faces are
+  // collected per z plane and written after the scan (no copy of the arrays).
+  std::vector<std::vector<Update>> updates(std::size_t(d.nz));
   for (int layer = 0; layer < kLayers; ++layer) {
-    next.data = u.data;
-    next.dims = d;
-    next_valid = valid.data;
     parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
+      std::vector<Update>& found = updates[std::size_t(k)];
+      found.clear();
       for (int j = 0; j < d.ny; ++j)
         for (int i = 0; i < d.nx; ++i) {
           const std::size_t f = d.index(i, j, k);
@@ -34,13 +42,15 @@ void extrapolate_component(State& s, int a) {
             if (at[b] > 0 && valid[f - st]) { sum += u[f - st]; ++count; }
             if (at[b] + 1 < d.extent(b) && valid[f + st]) { sum += u[f + st]; ++count; }
           }
-          if (count == 0) continue;
-          next[f] = float(sum / count);
-          next_valid[f] = 1;
+          if (count > 0) found.push_back({f, float(sum / count)});
         }
     });
-    u.data = next.data;  // copy, not swap: the NumPy view keeps pointing at u
-    valid.data.swap(next_valid);
+    parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
+      for (const Update& update : updates[std::size_t(k)]) {
+        u[update.face] = update.value;
+        valid[update.face] = 1;
+      }
+    });
   }
 }
 

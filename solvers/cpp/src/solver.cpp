@@ -58,7 +58,7 @@ MemoryUse memory_use(const State& s) {
                   bytes(s.density.data) + bytes(s.pressure.data);
   for (int a = 0; a < 3; ++a)
     g += bytes(s.velocity[a].data) + bytes(s.velocity_old[a].data) + bytes(s.flip_pairs[a]) + bytes(s.accumulator[a]) +
-         bytes(s.face_flags[a].data) + bytes(s.extrapolation_scratch[a].data) + bytes(s.face_valid[a].data);
+         bytes(s.face_flags[a].data) + bytes(s.face_valid[a].data);
   if (s.dc) {
     g += bytes(s.dc->solve_cell.data) + bytes(s.dc->triggered.data);
     for (const Field<float>& f : s.dc->displacement) g += bytes(f.data);

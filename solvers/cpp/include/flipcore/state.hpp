@@ -83,7 +83,6 @@ struct State {
 
   std::unique_ptr<DensityCorrectionBuffers> dc;
   std::shared_ptr<PoissonWorkspace> poisson;  // pressure, density correction, viscosity
-  FaceFields extrapolation_scratch;
   std::array<Field<std::uint8_t>, 3> face_valid;
 
   double time = 0.0;
