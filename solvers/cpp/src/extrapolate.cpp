@@ -26,14 +26,31 @@ void extrapolate_component(State& s, int a) {
   // Each layer reads only the previous layer's values, so its new faces are
   // collected per z plane and written after the scan (no copy of the arrays).
   std::vector<std::vector<Update>> updates(std::size_t(d.nz));
+  const std::ptrdiff_t sy = d.stride(1), sz = d.stride(2);
   for (int layer = 0; layer < kLayers; ++layer) {
     parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
       std::vector<Update>& found = updates[std::size_t(k)];
       found.clear();
-      for (int j = 0; j < d.ny; ++j)
+      for (int j = 0; j < d.ny; ++j) {
+        const bool inner_row = j > 0 && j + 1 < d.ny && k > 0 && k + 1 < d.nz;
         for (int i = 0; i < d.nx; ++i) {
           const std::size_t f = d.index(i, j, k);
           if (valid[f] || (flags[f] & kFaceSolid)) continue;
+          if (inner_row && i > 0 && i + 1 < d.nx) {
+            // All six neighbours exist: count without branches; most air faces
+            // have none valid. Adding 0.0 for an invalid one leaves the sum
+            // exact (it starts at +0.0, so it is never -0.0).
+            const std::uint8_t* v = valid.data.data();
+            const int count = v[f - 1] + v[f + 1] + v[f - sy] + v[f + sy] + v[f - sz] + v[f + sz];
+            if (count == 0) continue;
+            double sum = 0.0;
+            for (std::ptrdiff_t st : {std::ptrdiff_t(1), sy, sz}) {
+              sum += v[f - st] ? double(u[f - st]) : 0.0;
+              sum += v[f + st] ? double(u[f + st]) : 0.0;
+            }
+            found.push_back({f, float(sum / count)});
+            continue;
+          }
           const int at[3] = {i, j, k};
           double sum = 0.0;
           int count = 0;
@@ -44,6 +61,7 @@ void extrapolate_component(State& s, int a) {
           }
           if (count > 0) found.push_back({f, float(sum / count)});
         }
+      }
     });
     parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
       for (const Update& update : updates[std::size_t(k)]) {
