@@ -129,7 +129,9 @@ def build_info() -> dict[str, Any]:
     """Compiler and flags of the C++ module: `flipbench._core.build_info()` when it has one,
     else the CMake cache of its build (see cmake_build_info)."""
     try:
-        from flipbench import _core  # type: ignore[attr-defined]
+        from .cpp_solver import _core_module  # sets the OpenMP wait policy before loading
+
+        _core = _core_module()
     except ImportError as exc:
         return {"available": False, "reason": f"flipbench._core not importable: {exc}"}
     info: dict[str, Any] = {"available": True}
