@@ -37,6 +37,23 @@ def add_set_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_solver_option(parser: argparse.ArgumentParser, help_default: str) -> None:
+    """`--solver cpp|python|all` for verbs that run a case; see `selected_solvers`."""
+    from .solver_api import SOLVER_NAMES
+
+    parser.add_argument("--solver", choices=(*SOLVER_NAMES, "all"), default=None,
+                        help=f"solver ({help_default}; all: {' and '.join(SOLVER_NAMES)})")
+
+
+def selected_solvers(args: argparse.Namespace, case) -> list[str]:
+    """The solvers `--solver` names: one, all, or by default the case's `solvers`."""
+    from .solver_api import SOLVER_NAMES
+
+    if args.solver == "all":
+        return list(SOLVER_NAMES)
+    return [args.solver] if args.solver else list(case.solvers)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="flipbench", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)

@@ -43,12 +43,12 @@ import pandas as pd
 from . import output, paths, provenance, runner, stability, timing
 from .cases import LoadedCase, load_case
 from .seeding import seed_particles
-from .solver_api import make_solver
+from .solver_api import SOLVER_NAMES, make_solver
 
 ROOT = paths.project_root()
 DEFAULT_BASELINES = ROOT / "reference" / "baselines"
 BASELINE_VERSION = 1
-SOLVERS = ("cpp", "python")
+SOLVERS = SOLVER_NAMES
 #: Threads per solver in gate runs: one, so two solvers' runs never fight over the cores.
 THREADS = 1
 #: A known failure (failing in the baseline too) regresses past baseline + this share of its limit.

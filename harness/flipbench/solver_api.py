@@ -16,9 +16,14 @@ does not list is absent from `stage_ns` (it was not run).
 
 from __future__ import annotations
 
-from typing import Any, Protocol, TypedDict, runtime_checkable
+from typing import Any, Protocol, TypedDict, get_args, runtime_checkable
 
 import numpy as np
+
+from .schema import SolverName
+
+#: Every solver the harness can drive, in the schema's order.
+SOLVER_NAMES: tuple[str, ...] = get_args(SolverName)
 
 #: The eight stages of DESIGN.md "The step", in order.
 STAGES = (

@@ -43,6 +43,7 @@ import yaml
 
 from . import output
 from .cases import load_case
+from .solver_api import SOLVER_NAMES
 
 #: Version of the point protocol (what run_point measures); part of the cache key.
 POINT_PROTOCOL = 1
@@ -150,7 +151,7 @@ def _study_points(study: Any, index: int, base_dir: Path, file: str, threads: in
         raise SweepError(f"{where}.case: required, a path to a case folder relative to the sweep file")
     case = str((base_dir / study["case"]).resolve())
     solvers = study.get("solvers", ["cpp"])
-    if not (isinstance(solvers, list) and solvers and all(s in ("cpp", "python") for s in solvers)):
+    if not (isinstance(solvers, list) and solvers and all(s in SOLVER_NAMES for s in solvers)):
         raise SweepError(f"{where}.solvers: must be a non-empty list of cpp, python (got {solvers!r})")
     fixed = study.get("set", [])
     if not (isinstance(fixed, list) and all(isinstance(s, str) and "=" in s for s in fixed)):

@@ -16,17 +16,14 @@ from pathlib import Path
 from .. import runner
 from ..cases import load_case
 from ..checks import format_table
-from ..cli import EXIT_BAD_INPUT, EXIT_OK, add_set_option
+from ..cli import EXIT_BAD_INPUT, EXIT_OK, add_set_option, add_solver_option, selected_solvers
 from ..output import RunFolderExists
-
-ALL_SOLVERS = ("cpp", "python")
 
 
 def register(sub) -> None:
     p = sub.add_parser("run", help="run a case and write its run folder", description=__doc__)
     p.add_argument("case", metavar="CASE", help="case.yaml or a case folder")
-    p.add_argument("--solver", choices=(*ALL_SOLVERS, "all"), default=None,
-                   help="solver to run (default: the case's `solvers`; all: cpp and python)")
+    add_solver_option(p, "default: the case's `solvers`")
     p.add_argument("--out", default="runs", metavar="DIR", help="root of the run folders (default: runs/)")
     add_set_option(p)
     p.add_argument("--threads", type=int, default=None, metavar="N", help="threads per solver")
@@ -76,12 +73,6 @@ class _Bar:
         self.progress.update(self.task, completed=stats["time"], steps=stats["step"])
 
 
-def _solvers(args, case) -> list[str]:
-    if args.solver == "all":
-        return list(ALL_SOLVERS)
-    return [args.solver] if args.solver else list(case.solvers)
-
-
 def _report(result: runner.RunResult, seconds: float) -> None:
     s = result.summary
     steps, sim = s.get("steps", 0), s.get("sim_time", 0.0)
@@ -98,7 +89,7 @@ def run(args) -> int:
         print(f"flipbench run: --threads must be at least 1 (got {args.threads})", file=sys.stderr)
         return EXIT_BAD_INPUT
     loaded = load_case(args.case, args.overrides)
-    names = _solvers(args, loaded.case)
+    names = selected_solvers(args, loaded.case)
     problems = [p for name in names if (p := runner.preflight(loaded.case, name, args.out, args.overwrite))]
     if problems:
         for problem in problems:

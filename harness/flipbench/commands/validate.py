@@ -23,19 +23,23 @@ import pandas as pd
 from .. import runner
 from ..cases import LoadedCase, load_case
 from ..checks import format_table
-from ..cli import EXIT_BAD_INPUT, EXIT_FAIL, EXIT_OK, add_set_option
+from ..cli import (
+    EXIT_BAD_INPUT,
+    EXIT_FAIL,
+    EXIT_OK,
+    add_set_option,
+    add_solver_option,
+    selected_solvers,
+)
 from ..references import format_error_table
 from ..schema import Case
 from .reference import resolve_case
-
-ALL_SOLVERS = ("cpp", "python")
 
 
 def register(sub) -> None:
     p = sub.add_parser("validate", help="compare a run with its reference data", description=__doc__)
     p.add_argument("case", metavar="CASE", help="case name, case folder or case.yaml")
-    p.add_argument("--solver", choices=(*ALL_SOLVERS, "all"), default=None,
-                   help="solver (default: the case's `solvers`)")
+    add_solver_option(p, "default: the case's `solvers`")
     p.add_argument("--run", default=None, metavar="DIR",
                    help="reuse a run: a run folder, or the root holding DIR/<case>/<solver>/")
     p.add_argument("--out", default="runs", metavar="DIR", help="where to run when --run is not given")
@@ -43,12 +47,6 @@ def register(sub) -> None:
     p.add_argument("--threads", type=int, default=None, metavar="N", help="threads per solver")
     add_set_option(p)
     p.set_defaults(handler=run)
-
-
-def _solvers(args, case: Case) -> list[str]:
-    if args.solver == "all":
-        return list(ALL_SOLVERS)
-    return [args.solver] if args.solver else list(case.solvers)
 
 
 def _existing_folder(root: Path, case: Case, solver: str) -> Path | None:
@@ -94,7 +92,7 @@ def _validate(folder: Path, loaded: LoadedCase) -> bool:
 def run(args) -> int:
     loaded = load_case(resolve_case(args.case), args.overrides)
     status = EXIT_OK
-    for solver in _solvers(args, loaded.case):
+    for solver in selected_solvers(args, loaded.case):
         if args.run:
             folder = _existing_folder(Path(args.run), loaded.case, solver)
             problem = None if folder else f"no run folder at {args.run} or {Path(args.run) / loaded.case.name / solver}"

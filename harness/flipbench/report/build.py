@@ -19,7 +19,7 @@ from typing import Any
 
 from .. import output, render
 from ..cases import load_case
-from ..solver_api import make_solver
+from ..solver_api import SOLVER_NAMES, make_solver
 from ..sweep import Point, load_sweep, results_table, run_points, solver_version
 from . import metadata, pareto, stages, threshold
 from .document import Report
@@ -27,7 +27,7 @@ from .profiles import Profile, RenderSpec
 from .runs import SolverFactory, TimedRun
 
 EXIT_OK, EXIT_BROKEN = 0, 2
-SOLVERS = ("cpp", "python")
+SOLVERS = SOLVER_NAMES
 
 
 def available_solvers() -> dict[str, str]:
