@@ -149,12 +149,12 @@ def test_dense_blob_starts_several_times_over_rest_density():
     assert np.median(counts[counts > 0]) / case.particles_per_cell > 4.0
 
 
-def test_comparable_columns_are_metrics_csv_columns():
+def test_comparable_columns_are_the_runners_metric_columns():
+    from flipbench.runner import METRICS_COLUMNS
     from flipbench.schema import COMPARABLE_COLUMNS
 
-    header = (ROOT / "docs" / "run-folder.md").read_text()
-    for column in COMPARABLE_COLUMNS:
-        assert f"`{column}`" in header, f"{column} is not documented as a metrics.csv column"
+    not_compared = {"time", "step", "wall_ms_median"}  # the alignment keys and a timing
+    assert set(COMPARABLE_COLUMNS) == set(METRICS_COLUMNS) - not_compared
 
 
 def test_unknown_compare_column_is_refused_with_a_suggestion():
