@@ -18,6 +18,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstdint>
 #include <cstring>
 #include <random>
 #include <string>
@@ -27,6 +28,21 @@
 
 #ifdef _OPENMP
 #include <omp.h>
+#endif
+
+// Under `valgrind --tool=callgrind` the counters are zeroed after the warm-up,
+// so the profile holds the timed steps only (a no-op outside valgrind).
+#if __has_include(<valgrind/callgrind.h>)
+#include <valgrind/callgrind.h>
+#define FLIPBENCH_ZERO_PROFILE() CALLGRIND_ZERO_STATS
+#else
+#define FLIPBENCH_ZERO_PROFILE() ((void)0)
+#endif
+
+// The commit the benchmark was configured from (bench/CMakeLists.txt), so that
+// a --json result says which build it timed.
+#ifndef FLIPBENCH_COMMIT
+#define FLIPBENCH_COMMIT "unknown"
 #endif
 
 using namespace flipcore;
@@ -100,6 +116,23 @@ double quantile(std::vector<double> v, double p) {
 
 double median(const std::vector<double>& v) { return quantile(v, 0.5); }
 
+// FNV-1a over the bytes of the particle positions and velocities (in input-id
+// order, so the sort's row order does not enter): equal for two builds whose
+// steps gave bit-identical particles.
+std::uint64_t particle_checksum(const State& state) {
+  const Particles& p = state.particles;
+  std::vector<float> rows(6 * p.count);
+  for (std::size_t q = 0; q < p.count; ++q)
+    for (int a = 0; a < 3; ++a) {
+      rows[6 * p.id[q] + a] = p.pos(a)[q];
+      rows[6 * p.id[q] + 3 + a] = p.vel(a)[q];
+    }
+  std::uint64_t hash = 1469598103934665603ull;
+  const unsigned char* byte = reinterpret_cast<const unsigned char*>(rows.data());
+  for (std::size_t i = 0; i < rows.size() * sizeof(float); ++i) hash = (hash ^ byte[i]) * 1099511628211ull;
+  return hash;
+}
+
 struct Spread {
   double median, iqr, std, min, max;
 };
@@ -124,7 +157,8 @@ bool write_json(const std::string& path, const std::string& scene, std::size_t p
   std::FILE* out = std::fopen(temporary.c_str(), "w");
   if (!out) return false;
   std::fprintf(out, "{\"case\": \"%s\", \"solver\": \"cpp-native\", \"threads\": %d, \"steps\": %zu, "
-               "\"particles\": %zu, \"dc_steps\": %d, ", scene.c_str(), threads, total.size(), particles, dc_runs);
+               "\"particles\": %zu, \"dc_steps\": %d, \"commit\": \"%s\", ", scene.c_str(), threads, total.size(),
+               particles, dc_runs, FLIPBENCH_COMMIT);
   print_spread(out, spread(total));
   const char* separator = "";
   std::fprintf(out, ", \"stages\": {");
@@ -213,6 +247,7 @@ int main(int argc, char** argv) {
   const Scene s = scene == "dense_blob" ? dense_blob() : dam_break_3d(refine);
   Solver solver(s.config, s.positions.data(), s.velocities.data(), s.positions.size() / 3, threads);
   for (int n = 0; n < warmup; ++n) solver.step();
+  FLIPBENCH_ZERO_PROFILE();
   std::vector<double> total;
   std::vector<std::vector<double>> stage(kStageCount);
   int dc_runs = 0;
@@ -231,6 +266,8 @@ int main(int argc, char** argv) {
               dc_runs);
   for (int k = 0; k < kStageCount; ++k)
     if (!stage[k].empty()) std::printf("  %-20s %8.3f ms\n", stage_name(static_cast<Stage>(k)), median(stage[k]));
+  std::printf("particle checksum %016llx  pressure iterations (last step) %d\n",
+              static_cast<unsigned long long>(particle_checksum(solver.state())), solver.last_stats().pressure_iterations);
   if (!json.empty() && !write_json(json, scene, s.positions.size() / 3, threads, total, stage, dc_runs)) {
     std::fprintf(stderr, "flipcore_bench: cannot write %s\n", json.c_str());
     return 2;

@@ -5,6 +5,7 @@
 #include "flipcore/stages.hpp"
 #include "interpolation.hpp"
 #include "parallel.hpp"
+#include "stencil_batch.hpp"
 #include "walls.hpp"
 
 namespace flipcore {
@@ -12,14 +13,25 @@ namespace {
 
 constexpr int kObstaclePasses = 3;  // enough for touching boxes (docs/method.md)
 
-void sample_grid_velocity(const State& s, const float x[3], float out[3]) {
-  const Stencil st = make_stencil(x, s.inv_h, s.cells);
-  float w[3] = {1.0f, 1.0f, 1.0f};  // no-slip domain walls (walls.hpp)
-  if (has_no_slip_walls(s.config)) tangential_wall_factors(s, x, w);
+// The grid velocity at the first `count` points of a batch.
+void sample_grid_velocity(const State& s, const float (&x)[3][kBatch], int count, float (&out)[3][kBatch]) {
+  StencilBatch st;
+  make_stencil_batch(x, s.inv_h, s.cells, st);
+  float w[kBatch][3];  // no-slip domain walls (walls.hpp); 1 leaves free slip exact
+  const bool walls = has_no_slip_walls(s.config);
+  for (int q = 0; q < count; ++q) {
+    w[q][0] = w[q][1] = w[q][2] = 1.0f;
+    if (walls) {
+      const float xq[3] = {x[0][q], x[1][q], x[2][q]};
+      tangential_wall_factors(s, xq, w[q]);
+    }
+  }
   #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
   for (int a = 0; a < 3; ++a) {
-    const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
-    out[a] = gather(s.velocity[a].data.data(), c) * w[a];
+    CornerBatch c;
+    corner_batch(s.velocity[a].dims, st, a, c);
+    const float* u = s.velocity[a].data.data();
+    for (int q = 0; q < count; ++q) out[a][q] = gather(u, c.at(q)) * w[q][a];
   }
 }
 
@@ -80,28 +92,41 @@ void advect_particles(State& s) {
   const float dt = float(s.dt);
   const bool rk2 = s.config.advection == Advection::rk2;
   const float* first_stage = s.grid_velocity_at_particle_valid ? s.grid_velocity_at_particle.data() : nullptr;
-  parallel_for(p.count, s.threads, [&](std::size_t q) {
-    float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
-    float v[3] = {p.vel(0)[q], p.vel(1)[q], p.vel(2)[q]};
+  const float* const position[3] = {p.pos(0), p.pos(1), p.pos(2)};
+  const float* const velocity[3] = {p.vel(0), p.vel(1), p.vel(2)};
+  const std::size_t batches = (p.count + kBatch - 1) / kBatch;
+  parallel_for(batches, s.threads, [&](std::size_t b) {
+    const std::size_t begin = b * kBatch;
+    const int count = int(std::min<std::size_t>(kBatch, p.count - begin));
+    alignas(32) float x[3][kBatch], v[3][kBatch];
+    load_batch(position, begin, count, x);
+    load_batch(velocity, begin, count, v);
     if (rk2) {
-      float v1[3], mid[3], v2[3];
+      alignas(32) float v1[3][kBatch], mid[3][kBatch], v2[3][kBatch];
       if (first_stage) {
-        for (int a = 0; a < 3; ++a) v1[a] = first_stage[a * p.count + q];
+        const float* const sampled[3] = {first_stage, first_stage + p.count, first_stage + 2 * p.count};
+        load_batch(sampled, begin, count, v1);
       } else {
-        sample_grid_velocity(s, x, v1);
+        sample_grid_velocity(s, x, count, v1);
       }
-      for (int a = 0; a < 3; ++a) mid[a] = x[a] + 0.5f * dt * v1[a];
-      sample_grid_velocity(s, mid, v2);
-      for (int a = 0; a < 3; ++a) x[a] += dt * v2[a];
+      for (int a = 0; a < 3; ++a)
+        for (int q = 0; q < kBatch; ++q) mid[a][q] = x[a][q] + 0.5f * dt * v1[a][q];
+      sample_grid_velocity(s, mid, count, v2);
+      for (int a = 0; a < 3; ++a)
+        for (int q = 0; q < kBatch; ++q) x[a][q] += dt * v2[a][q];
     } else {
-      for (int a = 0; a < 3; ++a) x[a] += dt * v[a];
+      for (int a = 0; a < 3; ++a)
+        for (int q = 0; q < kBatch; ++q) x[a][q] += dt * v[a][q];
     }
-    keep_particle_inside(s, x, v);
-    for (int a = 0; a < 3; ++a) {
-      p.pos(a)[q] = x[a];
-      p.vel(a)[q] = v[a];
+    for (int q = 0; q < count; ++q) {
+      float xq[3] = {x[0][q], x[1][q], x[2][q]}, vq[3] = {v[0][q], v[1][q], v[2][q]};
+      keep_particle_inside(s, xq, vq);
+      for (int a = 0; a < 3; ++a) {
+        p.pos(a)[begin + std::size_t(q)] = xq[a];
+        p.vel(a)[begin + std::size_t(q)] = vq[a];
+      }
     }
-  });
+  }, kMinParallelItems / kBatch);
   s.sort.valid = false;
   s.grid_velocity_at_particle_valid = false;
 }

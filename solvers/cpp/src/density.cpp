@@ -3,6 +3,7 @@
 #include "interpolation.hpp"
 #include "parallel.hpp"
 #include "scatter.hpp"
+#include "stencil_batch.hpp"
 
 namespace flipcore {
 
@@ -40,38 +41,53 @@ void classify_cells(State& s) {
   s.classified = true;
 }
 
-// The cell-centre weights of one axis with the weight of a node beyond the wall
-// dropped (docs/method.md stage 1): the solid there counts through the ghost density.
-struct DensityAxis {
-  AxisWeight nodes;  // clamped indices as everywhere; the dropped node's weight is 0
-  double lower, upper;
+// The cell-centre weights of one axis for a batch of particles, with the weight
+// of a node beyond the wall dropped (docs/method.md stage 1): the solid there
+// counts through the ghost density.
+struct DensityAxisBatch {
+  AxisBatch nodes;  // clamped indices as everywhere; the dropped node's weight is 0
+  alignas(32) double lower[kBatch];
+  alignas(32) double upper[kBatch];
 };
 
-inline DensityAxis density_axis(float x_over_h, int n) {
-  const AxisWeight w = axis_weight(x_over_h, 0.5f, n);
-  const float g = x_over_h - 0.5f;
-  return {w, g >= 0.0f ? 1.0 - double(w.f) : 0.0, g < float(n - 1) ? double(w.f) : 0.0};
+inline void density_axis_batch(const float* x, float inv_h, int n, DensityAxisBatch& w) {
+  axis_batch(x, inv_h, 0.5f, n, w.nodes);
+  for (int q = 0; q < kBatch; ++q) {
+    const float g = x[q] * inv_h - 0.5f;
+    w.lower[q] = g >= 0.0f ? 1.0 - double(w.nodes.f[q]) : 0.0;
+    w.upper[q] = g < float(n - 1) ? double(w.nodes.f[q]) : 0.0;
+  }
+}
+
+void splat_batch(const State& s, double* sum, std::size_t begin, int count) {
+  const Particles& p = s.particles;
+  const float* const axis[3] = {p.pos(0), p.pos(1), p.pos(2)};
+  alignas(32) float x[3][kBatch];
+  load_batch(axis, begin, count, x);
+  DensityAxisBatch w[3];
+  for (int a = 0; a < 3; ++a) density_axis_batch(x[a], s.inv_h, s.cells.extent(a), w[a]);
+  CornerBatch corner;
+  corner_batch(s.cells, w[0].nodes, w[1].nodes, w[2].nodes, corner);
+  for (int q = 0; q < count; ++q) {
+    const Corners c = corner.at(q);
+    // float64 products, added in corner order (x fastest).
+    const double wx[2] = {w[0].lower[q], w[0].upper[q]};
+    const double wy[2] = {w[1].lower[q], w[1].upper[q]}, wz[2] = {w[2].lower[q], w[2].upper[q]};
+    for (int z = 0; z < 2; ++z)
+      for (int y = 0; y < 2; ++y) {
+        const double wyz = wy[y] * wz[z];
+        double* row = sum + c.base + (y ? c.dy : 0) + (z ? c.dz : 0);
+        row[0] += wx[0] * wyz;
+        row[c.dx] += wx[1] * wyz;
+      }
+  }
 }
 
 void estimate_density(State& s) {
-  const Particles& p = s.particles;
   double* sum = s.weight_sum.data.data();
   s.weight_sum.fill(0.0);
   for_each_slab_colored(s, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t q = begin; q < end; ++q) {
-      DensityAxis w[3];
-      for (int a = 0; a < 3; ++a) w[a] = density_axis(p.pos(a)[q] * s.inv_h, s.cells.extent(a));
-      const Corners c = corners(s.cells, w[0].nodes, w[1].nodes, w[2].nodes);
-      // float64 products, added in corner order (x fastest).
-      const double wy[2] = {w[1].lower, w[1].upper}, wz[2] = {w[2].lower, w[2].upper};
-      for (int z = 0; z < 2; ++z)
-        for (int y = 0; y < 2; ++y) {
-          const double wyz = wy[y] * wz[z];
-          double* row = sum + c.base + (y ? c.dy : 0) + (z ? c.dz : 0);
-          row[0] += w[0].lower * wyz;
-          row[c.dx] += w[0].upper * wyz;
-        }
-    }
+    for_each_batch(begin, end, [&](std::size_t first, int count) { splat_batch(s, sum, first, count); });
   });
   const double inv_n = 1.0 / s.config.particles_per_cell;
   parallel_for(s.cells.size(), s.threads, [&](std::size_t i) {

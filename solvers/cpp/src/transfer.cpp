@@ -7,6 +7,7 @@
 #include "interpolation.hpp"
 #include "parallel.hpp"
 #include "scatter.hpp"
+#include "stencil_batch.hpp"
 
 namespace flipcore {
 namespace {
@@ -52,19 +53,37 @@ inline void scatter_value(FaceAccumulator* node, const Corners& c, double v) {
     }
 }
 
-void scatter_particle(State& s, std::size_t q, bool apic) {
+// PIC/FLIP: the particles [begin, begin + count) of one tile range, their
+// stencils computed as a batch; each accumulator receives them in order.
+void scatter_batch(State& s, std::size_t begin, int count) {
+  const Particles& p = s.particles;
+  const float* const axis[3] = {p.pos(0), p.pos(1), p.pos(2)};
+  alignas(32) float x[3][kBatch];
+  load_batch(axis, begin, count, x);
+  StencilBatch st;
+  make_stencil_batch(x, s.inv_h, s.cells, st);
+  #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
+  for (int a = 0; a < 3; ++a) {
+    CornerBatch c;
+    corner_batch(s.velocity[a].dims, st, a, c);
+    FaceAccumulator* acc = s.accumulator[a].data();
+    const float* v = p.vel(a) + begin;
+    for (int q = 0; q < count; ++q) {
+      const Corners corner = c.at(q);
+      scatter_value(acc + corner.base, corner, v[q]);
+    }
+  }
+}
+
+// APIC: one particle, with its affine term at each node.
+void scatter_particle_apic(State& s, std::size_t q) {
   const Particles& p = s.particles;
   const float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
   const Stencil st = make_stencil(x, s.inv_h, s.cells);
-  #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
   for (int a = 0; a < 3; ++a) {
     const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
     FaceAccumulator* node = s.accumulator[a].data() + c.base;
     const double v = p.vel(a)[q];
-    if (!apic) {
-      scatter_value(node, c, v);
-      continue;
-    }
     double w[8];
     std::size_t offset[8];
     corner_weights(c, w);
@@ -110,7 +129,11 @@ void particles_to_grid(State& s) {
   for (auto& acc : s.accumulator) std::memset(acc.data(), 0, acc.size() * sizeof(FaceAccumulator));
   const bool apic = s.config.transfer == Transfer::apic;
   for_each_slab_colored(s, [&](std::size_t begin, std::size_t end) {
-    for (std::size_t q = begin; q < end; ++q) scatter_particle(s, q, apic);
+    if (apic) {
+      for (std::size_t q = begin; q < end; ++q) scatter_particle_apic(s, q);
+    } else {
+      for_each_batch(begin, end, [&](std::size_t first, int count) { scatter_batch(s, first, count); });
+    }
   });
   normalize_faces(s);
   if (s.config.transfer == Transfer::flip)
@@ -167,20 +190,37 @@ void grid_to_particles_flip(State& s, float* sampled) {
   const float r = float(s.config.flip_ratio);
   pair_flip_grid(s, r);
   const bool walls = has_no_slip_walls(s.config);
-  parallel_for(p.count, s.threads, [&](std::size_t q) {
-    const float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
-    const Stencil st = make_stencil(x, s.inv_h, s.cells);
-    float w[3] = {1.0f, 1.0f, 1.0f};  // no-slip domain walls (walls.hpp); 1 leaves free slip exact
-    if (walls) tangential_wall_factors(s, x, w);
+  const float* const axis[3] = {p.pos(0), p.pos(1), p.pos(2)};
+  const std::size_t batches = (p.count + kBatch - 1) / kBatch;
+  parallel_for(batches, s.threads, [&](std::size_t b) {
+    const std::size_t begin = b * kBatch;
+    const int count = int(std::min<std::size_t>(kBatch, p.count - begin));
+    alignas(32) float x[3][kBatch];
+    load_batch(axis, begin, count, x);
+    StencilBatch st;
+    make_stencil_batch(x, s.inv_h, s.cells, st);
+    // No-slip domain walls (walls.hpp); 1 leaves free slip exact.
+    float w[kBatch][3];
+    for (int q = 0; q < count; ++q) {
+      w[q][0] = w[q][1] = w[q][2] = 1.0f;
+      if (walls) {
+        const float xq[3] = {x[0][q], x[1][q], x[2][q]};
+        tangential_wall_factors(s, xq, w[q]);
+      }
+    }
     #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
     for (int a = 0; a < 3; ++a) {
-      const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
-      const FloatPair both = interpolate_pair(s.flip_pairs[a].data(), c) * w[a];
-      if (sampled) sampled[a * p.count + q] = both[0];
-      float& v = p.vel(a)[q];
-      v = r * v + both[1];
+      CornerBatch c;
+      corner_batch(s.velocity[a].dims, st, a, c);
+      const float* pairs = s.flip_pairs[a].data();
+      float* v = p.vel(a) + begin;
+      for (int q = 0; q < count; ++q) {
+        const FloatPair both = interpolate_pair(pairs, c.at(q)) * w[q][a];
+        if (sampled) sampled[a * p.count + begin + std::size_t(q)] = both[0];
+        v[q] = r * v[q] + both[1];
+      }
     }
-  });
+  }, kMinParallelItems / kBatch);
 }
 
 }  // namespace
