@@ -4,11 +4,15 @@
 // equivalent that runs the real YAML case through the nanobind module.
 //
 //   flipcore_bench [dense_blob|dam_break_3d] [--steps N] [--warmup W] [--threads T] [--refine R]
+//                  [--json FILE] [--warm-pressure]
 //   flipcore_bench triad [--threads T]
 //
 // --json FILE writes the result in the shape of `flipbench bench --json`
 // (median_ms, iqr_ms, std_ms, stages, stage_stats, ...), so that
 // `flipbench bench --compare BASE.json NEW.json` compares two native builds.
+// It also prints the mean pressure CG iterations and a checksum of the final
+// particles (equal checksums: bit-identical steps). --warm-pressure starts each
+// pressure solve from the previous step's pressure (Config::pressure_warm_start).
 //
 // `triad` measures the machine's memory bandwidth as STREAM does (a = b + s c
 // on three float64 arrays, 24 bytes per element, best of 10 passes; 256 MiB
@@ -224,6 +228,7 @@ int main(int argc, char** argv) {
   int steps = 50, warmup = 10, threads = 2;
   double refine = 1.0;
   std::string json;
+  bool warm_pressure = false;  // Config::pressure_warm_start
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     const bool has_value = i + 1 < argc;
@@ -232,10 +237,11 @@ int main(int argc, char** argv) {
     else if (arg == "--threads" && has_value) threads = std::atoi(argv[++i]);
     else if (arg == "--refine" && has_value) refine = std::atof(argv[++i]);
     else if (arg == "--json" && has_value) json = argv[++i];
+    else if (arg == "--warm-pressure") warm_pressure = true;
     else if (arg == "dense_blob" || arg == "dam_break_3d" || arg == "triad") scene = arg;
     else {
       std::fprintf(stderr, "usage: flipcore_bench [dense_blob|dam_break_3d|triad] [--steps N] [--warmup W] "
-                           "[--threads T] [--refine R] [--json FILE]\n");
+                           "[--threads T] [--refine R] [--json FILE] [--warm-pressure]\n");
       return 2;
     }
   }
@@ -244,17 +250,22 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (scene == "triad") return run_triad(threads);
-  const Scene s = scene == "dense_blob" ? dense_blob() : dam_break_3d(refine);
+  Scene s = scene == "dense_blob" ? dense_blob() : dam_break_3d(refine);
+  s.config.pressure_warm_start = warm_pressure;
   Solver solver(s.config, s.positions.data(), s.velocities.data(), s.positions.size() / 3, threads);
   for (int n = 0; n < warmup; ++n) solver.step();
   FLIPBENCH_ZERO_PROFILE();
   std::vector<double> total;
   std::vector<std::vector<double>> stage(kStageCount);
   int dc_runs = 0;
+  long pressure_iterations = 0;
+  double worst_residual = 0.0;
   for (int n = 0; n < steps; ++n) {
     const StepStats& st = solver.step();
     total.push_back(st.total_ns * 1e-6);
     dc_runs += st.dc_triggered;
+    pressure_iterations += st.pressure_iterations;
+    worst_residual = std::max(worst_residual, st.pressure_residual);
     for (int k = 0; k < kStageCount; ++k)
       if (st.stage_ran[k]) stage[k].push_back(st.stage_ns[k] * 1e-6);
   }
@@ -266,8 +277,9 @@ int main(int argc, char** argv) {
               dc_runs);
   for (int k = 0; k < kStageCount; ++k)
     if (!stage[k].empty()) std::printf("  %-20s %8.3f ms\n", stage_name(static_cast<Stage>(k)), median(stage[k]));
-  std::printf("particle checksum %016llx  pressure iterations (last step) %d\n",
-              static_cast<unsigned long long>(particle_checksum(solver.state())), solver.last_stats().pressure_iterations);
+  std::printf("pressure CG: %.2f iterations per step (mean), worst relative residual %.3g\n",
+              double(pressure_iterations) / steps, worst_residual);
+  std::printf("particle checksum %016llx\n", static_cast<unsigned long long>(particle_checksum(solver.state())));
   if (!json.empty() && !write_json(json, scene, s.positions.size() / 3, threads, total, stage, dc_runs)) {
     std::fprintf(stderr, "flipcore_bench: cannot write %s\n", json.c_str());
     return 2;

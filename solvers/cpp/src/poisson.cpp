@@ -262,7 +262,9 @@ namespace {
 // Every thread computes the same scalars from the same block sums, so all
 // take the same branches; barriers separate the steps that read other
 // threads' entries.
-int cg_iterations(PoissonWorkspace& ws, const SolveSettings& settings, double target, int t, int parts) {
+// `warm`: x holds the starting guess and q = A x (else x = 0).
+int cg_iterations(PoissonWorkspace& ws, const SolveSettings& settings, double target, bool warm, int t,
+                  int parts) {
   const std::size_t m = ws.cells.size();
   const bool precondition = settings.preconditioner != Preconditioner::none;
   const Range own = share(m, t, parts);
@@ -275,7 +277,11 @@ int cg_iterations(PoissonWorkspace& ws, const SolveSettings& settings, double ta
     else
       for (std::size_t i = own.begin; i < own.end; ++i) z[i] = r[i];
   };
-  for (std::size_t i = own.begin; i < own.end; ++i) r[i] = ws.bc[i];
+  if (warm) {
+    for (std::size_t i = own.begin; i < own.end; ++i) r[i] = ws.bc[i] - q[i];
+  } else {
+    for (std::size_t i = own.begin; i < own.end; ++i) r[i] = ws.bc[i];
+  }
 #pragma omp barrier
   apply_preconditioner();
 #pragma omp barrier
@@ -333,9 +339,33 @@ void record_cost(PoissonWorkspace& ws, bool parallel, double ns, int iterations,
   average = average == 0.0 ? cost : 0.7 * average + 0.3 * cost;
 }
 
+// Loads alpha * guess into xc, with q = A xc, alpha = (g.b) / (g.A g): the
+// multiple of the guess nearest the solution in the A-norm, whose error
+// ||x - x*||_A is then below the zero start's whenever g.b != 0 (the energy
+// 1/2 x.Ax - x.b falls by (g.b)^2 / (2 g.A g)). False (xc = 0) when the guess
+// carries nothing. The residual may still start near ||b||: what the guess
+// removes is the smooth error CG is slow on.
+bool load_guess(PoissonWorkspace& ws, const float* guess, int threads) {
+  const std::size_t m = ws.cells.size();
+  parallel_for(m, threads, [&](std::size_t i) { ws.xc[i] = double(guess[ws.cells[i]]); });
+  multiply(ws, ws.xc, ws.q, threads);
+  const double gb = deterministic_sum(m, threads, [&](std::size_t i) { return ws.xc[i] * ws.bc[i]; });
+  const double gag = deterministic_sum(m, threads, [&](std::size_t i) { return ws.xc[i] * ws.q[i]; });
+  if (!(gag > 0.0) || gb == 0.0) {
+    std::fill(ws.xc.begin(), ws.xc.end(), 0.0);
+    return false;
+  }
+  const double alpha = gb / gag;
+  parallel_for(m, threads, [&](std::size_t i) {
+    ws.xc[i] *= alpha;
+    ws.q[i] *= alpha;
+  });
+  return true;
+}
+
 }  // namespace
 
-SolveResult solve_pcg(PoissonWorkspace& ws, const SolveSettings& settings, int threads) {
+SolveResult solve_pcg(PoissonWorkspace& ws, const SolveSettings& settings, int threads, const float* guess) {
   SolveResult result;
   const std::size_t m = ws.cells.size();
   if (m < kParallelUnknowns) threads = 1;
@@ -349,6 +379,7 @@ SolveResult solve_pcg(PoissonWorkspace& ws, const SolveSettings& settings, int t
   std::fill(ws.x.begin(), ws.x.end(), 0.0);
   const double b_norm = std::sqrt(deterministic_sum(m, 1, [&](std::size_t i) { return ws.bc[i] * ws.bc[i]; }));
   if (m == 0 || b_norm == 0.0) return result;
+  result.warm = guess && load_guess(ws, guess, threads);
   if (settings.preconditioner != Preconditioner::none)
     build_incomplete_cholesky(ws, settings.preconditioner == Preconditioner::mic0 ? kMicTau : 0.0);
   for (std::vector<double>& p : ws.partial) p.resize(std::max(p.size(), block_count(m)));
@@ -362,7 +393,7 @@ SolveResult solve_pcg(PoissonWorkspace& ws, const SolveSettings& settings, int t
 #endif
 #pragma omp single
     plan_sweeps(ws, parts);
-    const int iterations = cg_iterations(ws, settings, target, t, parts);
+    const int iterations = cg_iterations(ws, settings, target, result.warm, t, parts);
     if (t == 0) result.iterations = iterations;
   }
   if (m >= kParallelUnknowns)

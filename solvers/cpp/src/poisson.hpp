@@ -68,9 +68,14 @@ struct PoissonWorkspace {
 
 struct SolveResult {
   int iterations = 0;
+  bool warm = false;      // started from the guess
   double residual = 0.0;  // ||b - A x|| / ||b||, recomputed from the final x
 };
 
-SolveResult solve_pcg(PoissonWorkspace& ws, const SolveSettings& settings, int threads);
+// `guess`: box values of a starting x (nullptr: start from 0), scaled to its
+// best multiple in the A-norm (poisson.cpp load_guess); either way the solve
+// stops at the same ||r|| <= tolerance ||b||.
+SolveResult solve_pcg(PoissonWorkspace& ws, const SolveSettings& settings, int threads,
+                      const float* guess = nullptr);
 
 }  // namespace flipcore

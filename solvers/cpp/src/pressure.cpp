@@ -81,7 +81,10 @@ void subtract_cell_gradient(State& s, const std::vector<double>& q, double facto
 void project_pressure(State& s) {
   PoissonWorkspace& ws = poisson_workspace(s);
   assemble_pressure(s, ws);
-  const SolveResult result = solve_pcg(ws, s.config.pressure, s.threads);
+  // The previous step's pressure (0 where a cell was not fluid): a fluid that
+  // changes little between steps needs few iterations from there.
+  const float* guess = s.config.pressure_warm_start ? s.pressure.data.data() : nullptr;
+  const SolveResult result = solve_pcg(ws, s.config.pressure, s.threads, guess);
   s.stats.pressure_iterations = result.iterations;
   s.stats.pressure_residual = result.residual;
   parallel_for(s.cells.size(), s.threads, [&](std::size_t c) { s.pressure[c] = float(ws.x[c]); });

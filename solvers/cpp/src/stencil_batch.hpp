@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 
 #include "interpolation.hpp"
 
@@ -88,14 +89,25 @@ struct CornerBatch {
   }
 };
 
+// Below 2^24 entries every flat index is exact in float32, and the index
+// arithmetic runs on float lanes (SSE2 has no 32-bit integer multiply, so the
+// integer form is left scalar); larger arrays take the integer form. Both
+// give the same integers. The steps are 0 or 1, so a mask selects the stride.
 inline void corner_batch(const Dims& d, const AxisBatch& wx, const AxisBatch& wy, const AxisBatch& wz,
                          CornerBatch& c) {
-  const std::int32_t row = d.nx, plane = d.nx * d.ny, ny = d.ny;
+  const std::int32_t row = d.nx, plane = d.nx * d.ny;
+  if (d.size() <= (std::size_t(1) << 24)) {
+    const float frow = float(d.nx), fny = float(d.ny);
+    for (int q = 0; q < kBatch; ++q)
+      c.base[q] = std::int32_t(float(wx.lo[q]) + frow * (float(wy.lo[q]) + fny * float(wz.lo[q])));
+  } else {
+    for (int q = 0; q < kBatch; ++q)
+      c.base[q] = wx.lo[q] + row * (wy.lo[q] + d.ny * wz.lo[q]);
+  }
   for (int q = 0; q < kBatch; ++q) {
-    c.base[q] = wx.lo[q] + row * (wy.lo[q] + ny * wz.lo[q]);
     c.dx[q] = wx.step[q];
-    c.dy[q] = row * wy.step[q];
-    c.dz[q] = plane * wz.step[q];
+    c.dy[q] = -wy.step[q] & row;
+    c.dz[q] = -wz.step[q] & plane;
   }
   c.fx = wx.f;
   c.fy = wy.f;
@@ -114,7 +126,7 @@ inline void load_batch(const float* const axis[3], std::size_t begin, int count,
   for (int a = 0; a < 3; ++a) {
     const float* from = axis[a] + begin;
     if (count == kBatch) {
-      for (int q = 0; q < kBatch; ++q) x[a][q] = from[q];
+      std::memcpy(x[a], from, sizeof x[a]);
     } else {
       for (int q = 0; q < kBatch; ++q) x[a][q] = from[q < count ? q : 0];
     }

@@ -56,6 +56,41 @@ TEST(Pressure, ProjectionLeavesFluidCellsDivergenceFreeUnpreconditioned) {
   expect_divergence_free(Preconditioner::none);
 }
 
+// The pressure solve starts from the previous step's pressure, scaled to its
+// best multiple in the A-norm: re-solving the same system from its own
+// solution (here doubled, which the scaling undoes) takes a fraction of the
+// iterations of the zero start, to the same tolerance; switched off, it
+// repeats the zero start exactly.
+int resolve_iterations(bool warm, float guess_scale, int* first_iterations) {
+  testing::Scene s = testing::make_scene(16, 16, 8, 0.05);
+  s.config.pressure.tolerance = 1e-6;
+  s.config.pressure_warm_start = warm;
+  testing::add_box(s, {0.0, 0.0, 0.0}, {0.35, 0.6, 0.4}, 1.0, {1.0, -0.5, 0.25});
+  Solver solver = s.solver();
+  solver.run_stage(Stage::density_estimate);
+  solver.run_stage(Stage::p2g);
+  solver.run_stage(Stage::forces);
+  const FaceFields before = solver.state().velocity;
+  solver.run_stage(Stage::pressure);
+  *first_iterations = solver.last_stats().pressure_iterations;
+  State& st = solver.mutable_state();
+  st.velocity = before;
+  for (float& p : st.pressure.data) p *= guess_scale;
+  solver.run_stage(Stage::pressure);
+  EXPECT_LE(st.stats.pressure_residual, s.config.pressure.tolerance);
+  return st.stats.pressure_iterations;
+}
+
+TEST(Pressure, WarmStartFromTheSolutionNeedsFewIterations) {
+  int cold = 0;
+  const int warm = resolve_iterations(true, 2.0f, &cold);
+  ASSERT_GT(cold, 10);
+  EXPECT_LE(warm, cold / 3);
+  int first = 0;
+  EXPECT_EQ(resolve_iterations(false, 2.0f, &first), cold);
+  EXPECT_EQ(first, cold);
+}
+
 TEST(Pressure, ZeroRightHandSideGivesZeroPressureInZeroIterations) {
   testing::Scene s = testing::make_scene(6, 6, 6, 0.1);
   s.config.gravity_on = false;
