@@ -21,7 +21,7 @@ from typing import Annotated, Any, Literal, TypeVar
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import paths
-from .cases import CaseError, CaseIssue, Mark, _mark_for, _parse_yaml
+from .case_yaml import CaseError, CaseIssue, Mark, mark_for, parse_yaml
 
 ROOT = paths.project_root()
 PLANS = ROOT / "plans"
@@ -100,7 +100,7 @@ def load_yaml_model(path: str | os.PathLike, model: type[Model], what: str) -> t
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise CaseError([CaseIssue(Mark(file, 1, 1), (), f"cannot read the {what}: {exc}")]) from None
-    data, marks = _parse_yaml(text, file)
+    data, marks = parse_yaml(text, file)
     if not isinstance(data, dict):
         raise CaseError([CaseIssue(Mark(file, 1, 1), (), f"a {what} must be a YAML mapping")])
     try:
@@ -117,10 +117,10 @@ def issue_from_pydantic(error: Any, marks: dict, model: type[BaseModel]) -> Case
         allowed = keys_at(model, path[:-1])
         close = difflib.get_close_matches(str(path[-1]), allowed, n=1)
         hint = f"did you mean '{close[0]}'?" if close else f"allowed: {', '.join(allowed)}"
-        return CaseIssue(_mark_for(marks, path, key=True), path, f"unknown key ({hint})")
+        return CaseIssue(mark_for(marks, path, key=True), path, f"unknown key ({hint})")
     if error["type"] == "missing":
-        return CaseIssue(_mark_for(marks, path[:-1]), path, "required key is missing")
-    return CaseIssue(_mark_for(marks, path), path, error["msg"].removeprefix("Value error, "))
+        return CaseIssue(mark_for(marks, path[:-1]), path, "required key is missing")
+    return CaseIssue(mark_for(marks, path), path, error["msg"].removeprefix("Value error, "))
 
 
 def keys_at(model: type[BaseModel], path: tuple) -> list[str]:
@@ -145,7 +145,7 @@ def _model_in(annotation: Any) -> type[BaseModel] | None:
 
 
 def _missing_cases(cases: list[tuple[tuple, Path]], marks: dict) -> list[CaseIssue]:
-    return [CaseIssue(_mark_for(marks, where), where, f"no such case file {file}")
+    return [CaseIssue(mark_for(marks, where), where, f"no such case file {file}")
             for where, file in cases if not file.is_file()]
 
 
@@ -154,7 +154,7 @@ def _unique_names(items: list[tuple[tuple, str]], marks: dict) -> list[CaseIssue
     issues = []
     for where, name in items:
         if name in seen:
-            issues.append(CaseIssue(_mark_for(marks, where), where, f"'{name}' is listed twice"))
+            issues.append(CaseIssue(mark_for(marks, where), where, f"'{name}' is listed twice"))
         seen.add(name)
     return issues
 
@@ -227,7 +227,7 @@ def load_profile_plan(path: str | os.PathLike) -> ProfilePlan:
              for i, run in enumerate(getattr(sections, name))]
     cases.append((("sections", "accuracy_vs_cost"), ROOT / sections.accuracy_vs_cost))
     issues = _missing_cases(cases, marks)
-    issues += [CaseIssue(_mark_for(marks, ("sections", "convergence", i, "refinements")),
+    issues += [CaseIssue(mark_for(marks, ("sections", "convergence", i, "refinements")),
                          ("sections", "convergence", i, "refinements"), "needs exactly 3 refinements")
                for i, run in enumerate(sections.convergence) if len(run.refinements) != 3]
     if issues:

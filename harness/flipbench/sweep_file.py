@@ -27,7 +27,7 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError
 
-from .cases import CaseError, Mark, _mark_for, _parse_yaml
+from .case_yaml import CaseError, Mark, mark_for, parse_yaml
 from .schema import SolverName
 
 SWEEP_SCHEMA = 1
@@ -180,7 +180,7 @@ def _read(path: Path, file: str) -> tuple[Any, dict]:
     except (OSError, UnicodeDecodeError) as exc:
         raise SweepError(f"{file}: cannot read file: {exc}".split("\n")[0]) from None
     try:
-        data, marks = _parse_yaml(text, file)  # YAML 1.2 scalars, positions, alias-bomb guard
+        data, marks = parse_yaml(text, file)  # YAML 1.2 scalars, positions, alias-bomb guard
     except CaseError as exc:
         raise SweepError(str(exc.issues[0])) from None
     if not isinstance(data, dict):
@@ -199,12 +199,12 @@ def _validated(model: type[BaseModel], data: Any, marks: dict, prefix: tuple) ->
         if error["type"] == "extra_forbidden":
             allowed = ", ".join(info.alias or n for n, info in model.model_fields.items())
             message = f"unknown key (allowed: {allowed})"
-            return_mark = _mark_for(marks, path, key=True)
+            return_mark = mark_for(marks, path, key=True)
         elif error["type"] == "missing":
-            return_mark = _mark_for(marks, path[:-1])
+            return_mark = mark_for(marks, path[:-1])
             message = "required key is missing"
         else:
-            return_mark = _mark_for(marks, path)
+            return_mark = mark_for(marks, path)
             if error["type"] == "string_pattern_mismatch" and "set" in map(str, path):
                 message = f"{error.get('input')!r} is not a key=value override"
         raise _fail(return_mark, path, message) from None
@@ -224,7 +224,7 @@ def _is_override_list(value: Any) -> bool:
 def _axis_options(name: str, values: list, marks: dict, where: tuple) -> list[Option]:
     """(label, overrides) per value: a bundle ({label, set} or a list of key=value) or a plain value."""
     if not values:
-        raise _fail(_mark_for(marks, where), where, "an axis needs at least one value")
+        raise _fail(mark_for(marks, where), where, "an axis needs at least one value")
     options: list[Option] = []
     kinds = set()
     for index, value in enumerate(values):
@@ -240,7 +240,7 @@ def _axis_options(name: str, values: list, marks: dict, where: tuple) -> list[Op
             options.append((_value_text(value), (f"{name}={_value_text(value)}",)))
             kinds.add("value")
         if len(kinds) > 1:
-            raise _fail(_mark_for(marks, at), at, "mixes override bundles and plain values (a bundle is a "
+            raise _fail(mark_for(marks, at), at, "mixes override bundles and plain values (a bundle is a "
                         "list of key=value strings or {label, set})")
     return options
 
@@ -278,7 +278,7 @@ def _check_axes_survive(study: Study, marks: dict, where: tuple) -> None:
                 if _overlaps(_key(early), _key(late)) and early.strip() != late.strip():
                     value_index = [o[0] for o in study.axes[later_axis]].index(later_label)
                     at = where + ("axes", later_axis, value_index)
-                    raise _fail(_mark_for(marks, at), at,
+                    raise _fail(mark_for(marks, at), at,
                                 f"value {later_label!r} sets {late} after axis {axis}'s value {label!r} "
                                 f"set {early}, so that point would not test {axis} (put both in one "
                                 f"axis, or keep the key out of the later axis)")
@@ -287,7 +287,7 @@ def _check_axes_survive(study: Study, marks: dict, where: tuple) -> None:
 def _study(raw: Any, index: int, base_dir: Path, threads: int | None, marks: dict) -> Study:
     where = ("studies", index)
     if not isinstance(raw, dict):
-        raise _fail(_mark_for(marks, where), where, "a study must be a mapping with case, solvers and axes")
+        raise _fail(mark_for(marks, where), where, "a study must be a mapping with case, solvers and axes")
     spec = _validated(StudyFile, raw, marks, where)
     axes = {name: _axis_options(name, values, marks, where + ("axes", name)) for name, values in spec.axes.items()}
     study = Study(spec.name or f"study{index}", str((base_dir / spec.case).resolve()), list(spec.solvers),

@@ -65,10 +65,10 @@ def pareto_mask(cost: np.ndarray, error: np.ndarray) -> np.ndarray:
 
 
 def _parsed(value_text: str) -> Any:
-    from ..cases import _Loader  # the case files' YAML 1.2 scalars
+    from ..case_yaml import YamlLoader  # the case files' YAML 1.2 scalars
 
     try:
-        return yaml.load(value_text, Loader=_Loader) if value_text.strip() else None
+        return yaml.load(value_text, Loader=YamlLoader) if value_text.strip() else None
     except yaml.YAMLError:
         return value_text
 

@@ -21,7 +21,7 @@ from typing import Annotated, Literal
 from pydantic import Field
 
 from .. import paths
-from ..cases import CaseError, CaseIssue, Mark, _mark_for
+from ..case_yaml import CaseError, CaseIssue, Mark, mark_for
 from ..plans import Name, Strict, load_yaml_model
 
 PLAN_FILE = "plan.yaml"
@@ -143,10 +143,10 @@ def _cross_issues(plan: Plan, path: Path, marks) -> list[CaseIssue]:
     sections = [s for s in ("table4", "threshold_map", "small_blob", "solvers_compared")
                 if getattr(plan, s) is not None]
     if (plan.profile is None) == (not sections):
-        issues.append(CaseIssue(_mark_for(marks, ()), (), "give either 'profile' or thesis sections "
+        issues.append(CaseIssue(mark_for(marks, ()), (), "give either 'profile' or thesis sections "
                                 "(table4, threshold_map, small_blob), not both or neither"))
     if plan.name != path.parent.name and path.name == PLAN_FILE:
-        issues.append(CaseIssue(_mark_for(marks, ("name",)), ("name",),
+        issues.append(CaseIssue(mark_for(marks, ("name",)), ("name",),
                                 f"must equal the folder name '{path.parent.name}'"))
     named = []
     if plan.table4:
@@ -160,5 +160,5 @@ def _cross_issues(plan: Plan, path: Path, marks) -> list[CaseIssue]:
         named += [(("threshold_map", "cases", i, "case"), c.case) for i, c in enumerate(plan.threshold_map.cases)]
     for where, relative in named:
         if not (path.parent / relative / "case.yaml").is_file():
-            issues.append(CaseIssue(_mark_for(marks, where), where, f"no case.yaml in {relative}"))
+            issues.append(CaseIssue(mark_for(marks, where), where, f"no case.yaml in {relative}"))
     return issues
