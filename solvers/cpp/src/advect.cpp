@@ -15,23 +15,13 @@ constexpr int kObstaclePasses = 3;  // enough for touching boxes (docs/method.md
 
 // The grid velocity at the first `count` points of a batch.
 void sample_grid_velocity(const State& s, const float (&x)[3][kBatch], int count, float (&out)[3][kBatch]) {
-  StencilBatch st;
-  make_stencil_batch(x, s.inv_h, s.cells, st);
-  float w[kBatch][3];  // no-slip domain walls (walls.hpp); 1 leaves free slip exact
-  const bool walls = has_no_slip_walls(s.config);
-  for (int q = 0; q < count; ++q) {
-    w[q][0] = w[q][1] = w[q][2] = 1.0f;
-    if (walls) {
-      const float xq[3] = {x[0][q], x[1][q], x[2][q]};
-      tangential_wall_factors(s, xq, w[q]);
-    }
-  }
-  #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
-  for (int a = 0; a < 3; ++a) {
-    CornerBatch c;
-    corner_batch(s.velocity[a].dims, st, a, c);
-    const float* u = s.velocity[a].data.data();
-    for (int q = 0; q < count; ++q) out[a][q] = gather(u, c.at(q)) * w[q][a];
+  sample_faces(s.velocity, s.inv_h, s.cells, x, count, out);
+  if (!has_no_slip_walls(s.config)) return;
+  for (int q = 0; q < count; ++q) {  // no-slip domain walls (walls.hpp)
+    const float xq[3] = {x[0][q], x[1][q], x[2][q]};
+    float w[3];
+    tangential_wall_factors(s, xq, w);
+    for (int a = 0; a < 3; ++a) out[a][q] *= w[a];
   }
 }
 

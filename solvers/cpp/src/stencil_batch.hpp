@@ -119,6 +119,22 @@ inline void corner_batch(const Dims& d, const StencilBatch& s, int a, CornerBatc
   corner_batch(d, s.along(a, 0), s.along(a, 1), s.along(a, 2), c);
 }
 
+// Trilinear samples (gather) of the three face components g at the first
+// `count` points of a batch: out[a][q] equals the one-particle
+// gather(g[a], corners(make_stencil(x_q))) bit for bit.
+inline void sample_faces(const FaceFields& g, float inv_h, const Dims& cells, const float (&x)[3][kBatch], int count,
+                         float (&out)[3][kBatch]) {
+  StencilBatch st;
+  make_stencil_batch(x, inv_h, cells, st);
+  #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
+  for (int a = 0; a < 3; ++a) {
+    CornerBatch c;
+    corner_batch(g[a].dims, st, a, c);
+    const float* u = g[a].data.data();
+    for (int q = 0; q < count; ++q) out[a][q] = gather(u, c.at(q));
+  }
+}
+
 // Copies the coordinates of particles [begin, begin + count) (count <= kBatch)
 // into x; the unused tail repeats the first particle, so every lane holds a
 // point inside the domain.
