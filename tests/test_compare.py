@@ -10,7 +10,7 @@ import meshio
 import pandas as pd
 import pytest
 from conftest import DAM_BREAK_2D, SMALL_DAM, fake_factory
-from flipbench import compare, runner
+from flipbench import run_comparison, runner
 from flipbench.cases import load_case
 from flipbench.cli import main
 
@@ -41,7 +41,7 @@ def edit_metrics(folder, column, row, value):
 
 
 def test_identical_runs_differ_by_zero_and_pass(fake_run, twin, tmp_path):
-    result = compare.compare_runs(fake_run, twin)
+    result = run_comparison.compare_runs(fake_run, twin)
     assert result.passed and result.times == 6 and result.only_a == result.only_b == 0
     assert all(d.max_abs_diff == 0.0 for d in result.diffs)
     assert "wall_ms_median" not in {d.metric for d in result.diffs}  # timings are not compared
@@ -60,14 +60,14 @@ def test_a_difference_beyond_the_case_tolerance_exits_one(fake_run, twin, tmp_pa
 
 def test_a_difference_within_the_tolerance_passes(fake_run, twin):
     edit_metrics(twin, "front_x", 3, value_at(twin, "front_x", 3) + 0.02)
-    assert compare.compare_runs(fake_run, twin).passed
+    assert run_comparison.compare_runs(fake_run, twin).passed
 
 
 def test_tol_option_overrides_the_case_tolerance(fake_run, twin, tmp_path):
     edit_metrics(twin, "front_x", 3, value_at(twin, "front_x", 3) + 0.02)
     assert main(["compare", str(fake_run), str(twin), "--tol", "front_x=0.01", "--out", str(tmp_path)]) == 1
     edit_metrics(twin, "kinetic_energy", 2, 123.0)  # no tolerance: reported, cannot fail
-    result = compare.compare_runs(fake_run, twin, {"front_x": 0.05})
+    result = run_comparison.compare_runs(fake_run, twin, {"front_x": 0.05})
     kinetic = next(d for d in result.diffs if d.metric == "kinetic_energy")
     assert result.passed and kinetic.passed is None and kinetic.max_abs_diff > 100
 
@@ -79,16 +79,16 @@ def test_rows_are_aligned_by_time_not_by_position(fake_run, twin):
     summary = json.loads((twin / "summary.json").read_text())  # the run's commit record agrees
     summary["outputs"] = summary["tables"]["metrics.csv"]["rows"] = 7
     (twin / "summary.json").write_text(json.dumps(summary))
-    result = compare.compare_runs(fake_run, twin)
+    result = run_comparison.compare_runs(fake_run, twin)
     assert result.times == 6 and result.only_b == 1 and result.passed
     assert next(d for d in result.diffs if d.metric == "front_x").max_abs_diff == 0.0
 
 
 def test_nan_in_both_runs_is_equal_and_nan_in_one_is_a_failure(fake_run, twin):
     edit_metrics(twin, "column_height", 1, math.nan)
-    column = next(d for d in compare.compare_runs(fake_run, twin).diffs if d.metric == "column_height")
+    column = next(d for d in run_comparison.compare_runs(fake_run, twin).diffs if d.metric == "column_height")
     assert column.max_abs_diff == math.inf and column.passed is False
-    div = next(d for d in compare.compare_runs(fake_run, fake_run).diffs if d.metric == "div_linf")
+    div = next(d for d in run_comparison.compare_runs(fake_run, fake_run).diffs if d.metric == "div_linf")
     assert div.max_abs_diff == 0.0  # NaN at t = 0 in both
 
 

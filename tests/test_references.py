@@ -20,14 +20,14 @@ from flipbench.cli import main
 from flipbench.metrics import front_x, gauge_column, solid_mask
 from flipbench.references import (
     EVALUATORS,
-    compare,
     dam_break,
     data,
+    errors,
     evaluate_reference,
     evaluate_reference_checks,
     evaluate_references,
     hydrostatic,
-    judge,
+    judge_reference,
     openfoam,
     read_reference_csv,
     reference_dir,
@@ -125,9 +125,9 @@ def test_a_run_late_in_time_keeps_its_raw_error_and_reports_the_shift_that_remov
 
 def test_best_shift_never_moves_data_outside_the_run():
     t, y = np.array([0.5, 1.0]), np.array([1.0, 2.0])
-    shift, rms = compare.best_time_shift(t, y, np.array([0.0, 1.2]), np.array([0.0, 2.4]))
+    shift, rms = errors.best_time_shift(t, y, np.array([0.0, 1.2]), np.array([0.0, 2.4]))
     assert -0.5 <= shift <= 0.2 and math.isfinite(rms)
-    assert all(map(math.isnan, compare.best_time_shift(t, y, np.array([0.6, 0.7]), np.array([1.0, 1.0]))))
+    assert all(map(math.isnan, errors.best_time_shift(t, y, np.array([0.6, 0.7]), np.array([1.0, 1.0]))))
 
 
 def test_front_uses_no_data_beyond_the_far_wall(dam_case):
@@ -290,18 +290,18 @@ def test_every_reference_name_has_an_evaluator_registered_with_the_checks():
 def test_judge_fails_on_rms_on_max_and_on_no_points(dam_case):
     front = through(data.martin_moyce_front(), "T", "Z")
     rows = dam_break.martin_moyce_front(dam_case, dam_run(lambda T: front(T) + 0.1))
-    assert judge("martin_moyce_1952_front", rows, ReferenceCheck(rms_max=0.11)).passed is True
-    assert judge("martin_moyce_1952_front", rows, ReferenceCheck(rms_max=0.09)).passed is False
-    assert judge("martin_moyce_1952_front", rows, ReferenceCheck(rms_max=0.2, max_max=0.05)).passed is False
+    assert judge_reference("martin_moyce_1952_front", rows, ReferenceCheck(rms_max=0.11)).passed is True
+    assert judge_reference("martin_moyce_1952_front", rows, ReferenceCheck(rms_max=0.09)).passed is False
+    assert judge_reference("martin_moyce_1952_front", rows, ReferenceCheck(rms_max=0.2, max_max=0.05)).passed is False
     empty = dam_break.martin_moyce_front(dam_case, dam_run(lambda T: 1 + T, t_end=0.01))
     assert empty[0].points == 0
-    assert judge("martin_moyce_1952_front", empty, ReferenceCheck(rms_max=1.0)).passed is False
+    assert judge_reference("martin_moyce_1952_front", empty, ReferenceCheck(rms_max=1.0)).passed is False
 
 
 def test_reference_that_does_not_apply_is_not_evaluated_rather_than_passed():
     case = load_case(ROOT / "cases" / "dam_break_obstacle").case
     rows = evaluate_reference("martin_moyce_1952_front", case, dam_run(lambda T: 1 + T))
-    assert judge("martin_moyce_1952_front", rows, ReferenceCheck(rms_max=1.0)).passed is None
+    assert judge_reference("martin_moyce_1952_front", rows, ReferenceCheck(rms_max=1.0)).passed is None
 
 
 def test_reference_checks_read_a_run_folder(dam_case, tmp_path):

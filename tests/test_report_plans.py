@@ -13,7 +13,7 @@ import pytest
 from flipbench.cases import CaseError, load_case
 from flipbench.report import lockstep, thesis_map
 from flipbench.report.plan import load_plan
-from flipbench.report.runs import RunRecord, Sample
+from flipbench.report.runs import Sample, SampledRun
 from flipbench.report.thesis import build_thesis_report
 from flipbench.solver_api import make_solver
 
@@ -82,8 +82,8 @@ def test_report_command_refuses_an_unknown_plan_with_one_line_and_exit_2(tmp_pat
     assert not any(tmp_path.iterdir())  # nothing written
 
 
-def _record(times, rho) -> RunRecord:
-    record = RunRecord("cpp", "v", 1)
+def _record(times, rho) -> SampledRun:
+    record = SampledRun("cpp", "v", 1)
     record.samples = [Sample({"time": t, "rho_max": r}, None) for t, r in zip(times, rho)]
     return record
 

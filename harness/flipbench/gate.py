@@ -277,7 +277,7 @@ def read_baseline(folder: Path, name: str) -> dict | None:
     return data
 
 
-def compare(got: Collected, baselines: Path, entries: list[Entry], pairs: list[TimingPair]) -> list[Finding]:
+def judge_against_baselines(got: Collected, baselines: Path, entries: list[Entry], pairs: list[TimingPair]) -> list[Finding]:
     """Every finding: broken runs first, then each metric of each run against its baseline."""
     findings = list(got.broken)
     for entry in entries:

@@ -5,7 +5,7 @@
 
 The run seeds the particles (seeding.py), builds the solver
 (solver_api.make_solver), then steps it with simulation.Simulation; its
-RecorderSink measures the state at each output time (metrics.py) and
+RunFolderSink measures the state at each output time (metrics.py) and
 rewrites the files (output.py) so that
 whatever has been written is complete and readable if the run stops early
 (Ctrl-C, a crash). At the end the case's checks are evaluated (checks.py).
@@ -55,7 +55,7 @@ StepHook = Callable[[StepStats], None]
 
 
 @dataclass
-class RunResult:
+class RunOutcome:
     solver: str
     folder: Path
     status: str  # "completed" | "interrupted" | "crashed"
@@ -90,7 +90,7 @@ def step_row(stats: StepStats) -> dict[str, Any]:
 HISTOGRAM_COLUMNS = ("time", "step", "bin_lo", "bin_hi", "count")
 
 
-class RunRecorder:
+class RunFolderWriter:
     """Writes one run's folder: tables appended once per output, then summary.json as the commit.
 
     The order at each output (VTK files, table rows, series.pvd, summary.json)
@@ -233,10 +233,10 @@ def _solver_info(solver: Any, name: str) -> dict[str, Any]:
             "precision": getattr(solver, "precision", None), "threads": getattr(solver, "threads", None)}
 
 
-class RecorderSink:
+class RunFolderSink:
     """Simulation sink: each step into the recorder; each output state measured and written."""
 
-    def __init__(self, recorder: RunRecorder):
+    def __init__(self, recorder: RunFolderWriter):
         self.recorder = recorder
 
     def on_step(self, sim: Simulation, step: Step) -> None:
@@ -257,9 +257,9 @@ class StepHookSink:
         self.hook(step.stats)
 
 
-def _simulate(solver: Any, recorder: RunRecorder, on_step: StepHook | None) -> None:
+def _simulate(solver: Any, recorder: RunFolderWriter, on_step: StepHook | None) -> None:
     """Step to the end, measuring and writing at t = 0, each output time and where it stopped."""
-    sinks: list[Any] = [RecorderSink(recorder)]
+    sinks: list[Any] = [RunFolderSink(recorder)]
     if on_step is not None:
         sinks.append(StepHookSink(on_step))
     Simulation(solver, recorder.case, sinks).run()
@@ -289,7 +289,7 @@ class Terminated(KeyboardInterrupt):
 
 def run_case(loaded: LoadedCase, solver_name: str, out_root: str | Path = "runs", *,
              threads: int | None = None, overwrite: bool = False, on_step: StepHook | None = None,
-             solver_factory: SolverFactory = make_solver) -> RunResult:
+             solver_factory: SolverFactory = make_solver) -> RunOutcome:
     """Run `loaded` on `solver_name`; raises run_folder.RunFolderError before anything runs.
 
     The run folder's lock is held from before it is emptied until summary.json
@@ -305,10 +305,10 @@ def run_case(loaded: LoadedCase, solver_name: str, out_root: str | Path = "runs"
 
 
 def _run_locked(loaded: LoadedCase, solver_name: str, folder: Path, threads: int | None,
-                on_step: StepHook | None, solver_factory: SolverFactory) -> RunResult:
+                on_step: StepHook | None, solver_factory: SolverFactory) -> RunOutcome:
     case = loaded.case
     try:
-        recorder = RunRecorder(folder, loaded, {"name": solver_name}, threads)
+        recorder = RunFolderWriter(folder, loaded, {"name": solver_name}, threads)
     except OSError as exc:
         if exc.errno is None:  # not the file system (e.g. io.UnsupportedOperation)
             raise
@@ -344,4 +344,4 @@ def _run_locked(loaded: LoadedCase, solver_name: str, folder: Path, threads: int
         error = error or f"cannot write the run folder: {run_folder_mod.os_reason(exc)}"
         results, summary = [], {"case": case.name, "status": status, "error": error, "steps": 0,
                                 "sim_time": 0.0}
-    return RunResult(solver_name, folder, status, results, summary, error)
+    return RunOutcome(solver_name, folder, status, results, summary, error)

@@ -10,8 +10,8 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 from flipbench import checks
-from flipbench.references import evaluate_reference, format_error_table, judge
-from flipbench.references.compare import error_table
+from flipbench.references import evaluate_reference, format_error_table, judge_reference
+from flipbench.references.errors import error_table
 from flipbench.references.validation import validate_run_folder
 from tier import TIER_RUNS, RunCache, TierRun, run_cache
 
@@ -57,5 +57,5 @@ def test_case_matches_its_reference_within_the_case_tolerance(tier: TierRun, sol
         return
     validate_run_folder(folder, case, metrics)  # leaves validation.json and .png in the folder
     rows = evaluate_reference(metric, case, metrics, folder)
-    result = judge(metric, rows, tolerance)
+    result = judge_reference(metric, rows, tolerance)
     assert result.passed, f"{result.detail}\n{format_error_table(error_table(rows))}"

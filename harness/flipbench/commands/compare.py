@@ -13,7 +13,7 @@ import os
 import sys
 from pathlib import Path
 
-from .. import compare
+from .. import run_comparison
 from ..cli import EXIT_BAD_INPUT, EXIT_FAIL, EXIT_OK
 
 
@@ -57,9 +57,9 @@ def run(args) -> int:
             print(f"flipbench compare: {hint}", file=sys.stderr)
             return EXIT_BAD_INPUT
     try:
-        tolerances = compare.parse_tolerances(args.tol)
-        comparison = compare.compare_runs(args.run_a, args.run_b, tolerances)
-    except compare.CompareError as exc:
+        tolerances = run_comparison.parse_tolerances(args.tol)
+        comparison = run_comparison.compare_runs(args.run_a, args.run_b, tolerances)
+    except run_comparison.CompareError as exc:
         print(f"flipbench compare: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     hash_a = comparison.a.summary.get("case_hash")
@@ -69,8 +69,8 @@ def run(args) -> int:
              if comparison.only_a or comparison.only_b else ""))
     if hash_a and hash_b and hash_a != hash_b:
         print(f"  note: different cases (hash {hash_a[:12]} vs {hash_b[:12]})")
-    print(compare.format_table(comparison))
-    csv_path, json_path = compare.write_comparison(comparison, args.out or default_out(args.run_a, args.run_b))
+    print(run_comparison.format_table(comparison))
+    csv_path, json_path = run_comparison.write_comparison(comparison, args.out or default_out(args.run_a, args.run_b))
     verdict = "all within tolerance" if comparison.passed else "some metric exceeds its tolerance"
     print(f"{verdict}; wrote {csv_path} and {json_path}")
     return EXIT_OK if comparison.passed else EXIT_FAIL

@@ -54,7 +54,7 @@ def run(args) -> int:
         got = gate.collect(results, entries, pairs)
         if args.update:
             return _update(got, Path(args.baseline), entries, pairs, args.overrides)
-        findings = gate.compare(got, Path(args.baseline), entries, pairs)
+        findings = gate.judge_against_baselines(got, Path(args.baseline), entries, pairs)
     except gate.GateError as exc:
         print(f"flipbench gate: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -81,7 +81,7 @@ class _Bar:
         self.progress.update(self.task, completed=stats["time"], steps=stats["step"])
 
 
-def _report(result: runner.RunResult, seconds: float) -> None:
+def _report(result: runner.RunOutcome, seconds: float) -> None:
     s = result.summary
     steps, sim = s.get("steps", 0), s.get("sim_time", 0.0)
     rate = steps / seconds if seconds > 0 else 0.0

@@ -10,14 +10,14 @@ validation (one run folder against all of them: table, JSON, plot), and the
 reference solvers run from a case: openfoam (interFoam), jaxcfd (jax-cfd).
 """
 
-from .compare import TABLE_COLUMNS, ErrorRow, error_table, format_error_table
 from .data import ReferenceDataMissing, read_reference_csv, reference_dir
+from .errors import TABLE_COLUMNS, ErrorRow, error_table, format_error_table
 from .registry import (
                        EVALUATORS,
                        evaluate_reference,
                        evaluate_reference_checks,
                        evaluate_references,
-                       judge,
+                       judge_reference,
                        load_run,
                        reference_names,
 )
@@ -25,6 +25,6 @@ from .registry import (
 __all__ = [
     "EVALUATORS", "TABLE_COLUMNS", "ErrorRow", "ReferenceDataMissing", "error_table",
     "evaluate_reference", "evaluate_reference_checks", "evaluate_references",
-    "format_error_table", "judge", "load_run", "read_reference_csv", "reference_dir",
+    "format_error_table", "judge_reference", "load_run", "read_reference_csv", "reference_dir",
     "reference_names",
 ]

@@ -19,7 +19,7 @@ import pandas as pd
 from ..metrics import gauge_column
 from ..schema import Case
 from . import data
-from .compare import ErrorRow, compare_on_data_times, compare_on_run_times
+from .errors import ErrorRow, errors_on_data_times, errors_on_run_times
 
 #: Martin & Moyce's tables are for n^2 = 2; a column whose ratio is further off is not compared.
 MARTIN_MOYCE_RATIO = 2.0
@@ -92,7 +92,7 @@ def martin_moyce_front(case: Case, metrics: pd.DataFrame) -> list[ErrorRow]:
     table = data.martin_moyce_front()
     T, t_end = _front_window(metrics, scales)
     inside = table["Z"].to_numpy(float) < scales.tank_length / scales.a
-    return [compare_on_data_times(
+    return [errors_on_data_times(
         "martin_moyce_1952_front", "front Z(T)", "Z = x/a vs T = n t sqrt(g/a)",
         table["T"].to_numpy(float)[inside], table["Z"].to_numpy(float)[inside],
         T, metrics["front_x"].to_numpy(float) / scales.a, t_end=t_end)]
@@ -104,7 +104,7 @@ def martin_moyce_height(case: Case, metrics: pd.DataFrame) -> list[ErrorRow]:
         return []
     scales = dam_scales(case)
     table = data.martin_moyce_height()
-    return [compare_on_data_times(
+    return [errors_on_data_times(
         "martin_moyce_1952_height", "residual height H(tau)", "H = h/(n^2 a) vs tau = t sqrt(g/a)",
         table["tau"], table["H"], scales.tau(metrics["time"]),
         metrics["column_height"].to_numpy(float) / scales.height)]
@@ -120,7 +120,7 @@ def ritter_front(case: Case, metrics: pd.DataFrame) -> list[ErrorRow]:
     T, t_end = _front_window(metrics, scales)
     t_end = min(t_end, (scales.tank_length / scales.a - 1) / 2)
     later = T > 0
-    return [compare_on_run_times(
+    return [errors_on_run_times(
         "ritter_front", "front Z(T) vs 1 + 2T", "Z = x/a vs T = n t sqrt(g/a)",
         T[later], metrics["front_x"].to_numpy(float)[later] / scales.a, 1 + 2 * T[later], t_end=t_end)]
 
@@ -150,7 +150,7 @@ def lobovsky_levels(case: Case, metrics: pd.DataFrame) -> list[ErrorRow]:
     rows = []
     for x, column in gauges:
         level = metrics[gauge_column(x)].to_numpy(float) / scales.height
-        rows.append(compare_on_data_times(
+        rows.append(errors_on_data_times(
             "lobovsky_2014_levels", f"level at x = {x:g} m ({column})", "h/H vs T = t sqrt(g/H)",
             table["T"], table[column], T, level))
     return rows
@@ -166,11 +166,11 @@ def interfoam_rows(case: Case, metrics: pd.DataFrame, foam: pd.DataFrame) -> lis
     T, t_end = _front_window(metrics, scales)
     foam_T, foam_end = _front_window(foam, scales)
     return [
-        compare_on_data_times("interfoam", "front Z(T) vs interFoam", "Z = x/a vs T = n t sqrt(g/a)",
+        errors_on_data_times("interfoam", "front Z(T) vs interFoam", "Z = x/a vs T = n t sqrt(g/a)",
                               foam_T, foam["front_x"].to_numpy(float) / scales.a,
                               T, metrics["front_x"].to_numpy(float) / scales.a,
                               t_end=min(t_end, foam_end), checked=False),
-        compare_on_data_times("interfoam", "height H(tau) vs interFoam", "H = h/(n^2 a) vs tau = t sqrt(g/a)",
+        errors_on_data_times("interfoam", "height H(tau) vs interFoam", "H = h/(n^2 a) vs tau = t sqrt(g/a)",
                               scales.tau(foam["time"]), foam["column_height"].to_numpy(float) / scales.height,
                               scales.tau(metrics["time"]), metrics["column_height"].to_numpy(float) / scales.height,
                               checked=False),

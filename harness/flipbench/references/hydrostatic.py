@@ -20,7 +20,7 @@ import numpy as np
 
 from ..schema import Case
 from ..solver_api import CELL_FLUID
-from .compare import ErrorRow, error_stats
+from .errors import ErrorRow, error_stats
 
 UNITS = "p/(rho0 |g| D), fluid cells"
 

@@ -19,8 +19,8 @@ import pandas as pd
 from .. import checks
 from ..schema import Case, ReferenceCheck
 from . import dam_break, hydrostatic, taylor_green
-from .compare import ErrorRow, error_table
 from .data import ReferenceDataMissing
+from .errors import ErrorRow, error_table
 
 Evaluator = Callable[[Case, pd.DataFrame, "Path | None"], list[ErrorRow]]
 
@@ -65,7 +65,7 @@ def evaluate_references(case: Case, metrics: pd.DataFrame, folder: Path | None =
     return error_table(rows)
 
 
-def judge(name: str, rows: list[ErrorRow], spec: ReferenceCheck) -> checks.CheckResult:
+def judge_reference(name: str, rows: list[ErrorRow], spec: ReferenceCheck) -> checks.CheckResult:
     """Pass if every checked row has points, rms <= rms_max and (if given) max <= max_max.
 
     A reference that does not apply to the case (e.g. Martin & Moyce tolerances inherited through
@@ -95,7 +95,7 @@ def judge(name: str, rows: list[ErrorRow], spec: ReferenceCheck) -> checks.Check
 
 def _check_hook(name: str) -> checks.ReferenceFn:
     def evaluate(ctx: checks.CheckContext, spec: ReferenceCheck) -> checks.CheckResult:
-        return judge(name, evaluate_reference(name, ctx.case, ctx.metrics, ctx.folder), spec)
+        return judge_reference(name, evaluate_reference(name, ctx.case, ctx.metrics, ctx.folder), spec)
     evaluate.__name__ = f"reference_{name}"
     return evaluate
 
@@ -122,5 +122,5 @@ def evaluate_reference_checks(run_dir: str | Path, case: Case | None = None) -> 
     """Judge the case's checks.references on a run folder (the case defaults to its case.json)."""
     stored, metrics = load_run(run_dir)
     case = case or stored
-    return [judge(name, evaluate_reference(name, case, metrics, Path(run_dir)), spec)
+    return [judge_reference(name, evaluate_reference(name, case, metrics, Path(run_dir)), spec)
             for name, spec in case.checks.references.items()]

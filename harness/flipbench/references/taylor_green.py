@@ -14,7 +14,7 @@ import pandas as pd
 
 from ..schema import Case
 from . import data
-from .compare import ErrorRow, compare_on_data_times, compare_on_run_times
+from .errors import ErrorRow, errors_on_data_times, errors_on_run_times
 
 UNITS = "E(t)/E(0) vs t [s]"
 
@@ -40,7 +40,7 @@ def taylor_green_energy(case: Case, metrics: pd.DataFrame) -> list[ErrorRow]:
     if not is_taylor_green(case):
         return []
     t = metrics["time"].to_numpy(float)
-    return [compare_on_run_times("taylor_green_energy", "E/E0 vs exp(-4 nu t)", UNITS,
+    return [errors_on_run_times("taylor_green_energy", "E/E0 vs exp(-4 nu t)", UNITS,
                                  t, run_energy_ratio(metrics), analytic_energy_ratio(case, t))]
 
 
@@ -54,6 +54,6 @@ def jaxcfd_taylor_green_energy(case: Case, metrics: pd.DataFrame) -> list[ErrorR
     if not is_taylor_green(case):
         return []
     curve = jaxcfd_energy_curve(case.name)
-    return [compare_on_data_times("jaxcfd_taylor_green_energy", "E/E0 vs jax-cfd", UNITS,
+    return [errors_on_data_times("jaxcfd_taylor_green_energy", "E/E0 vs jax-cfd", UNITS,
                                   curve["time"], curve["energy_ratio"],
                                   metrics["time"], run_energy_ratio(metrics))]

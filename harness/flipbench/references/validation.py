@@ -26,11 +26,11 @@ from . import (
     evaluate_reference,
     evaluate_references,
     hydrostatic,
-    judge,
+    judge_reference,
     openfoam,
     taylor_green,
 )
-from .compare import error_table
+from .errors import error_table
 
 VALIDATION_JSON = "validation.json"
 VALIDATION_PNG = "validation.png"
@@ -53,7 +53,7 @@ class Validation:
 
 def reference_results(case: Case, metrics: pd.DataFrame, folder: Path | None) -> list[checks.CheckResult]:
     """checks.references judged on one run (the tolerances of `case`)."""
-    return [judge(name, evaluate_reference(name, case, metrics, folder), spec)
+    return [judge_reference(name, evaluate_reference(name, case, metrics, folder), spec)
             for name, spec in case.checks.references.items()]
 
 

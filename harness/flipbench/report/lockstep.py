@@ -21,14 +21,14 @@ from .. import timing
 from ..cases import LoadedCase
 from ..simulation import step_interleaved
 from ..solver_api import make_solver
-from .runs import RunRecord, SolverFactory, TimedRun
+from .runs import SampledRun, SolverFactory, TimedRun
 
 
 @dataclass
 class VariantRuns:
     name: str
     loaded: LoadedCase
-    records: list[RunRecord] = field(default_factory=list)
+    records: list[SampledRun] = field(default_factory=list)
 
     def costs(self, per: str = "step", stage: str | None = None) -> list[float]:
         """Per run: mean ms per step (`per="step"`), s per simulated second (`"sim_s"`) or per frame
@@ -51,7 +51,7 @@ class VariantRuns:
         return out
 
     @property
-    def sampled(self) -> RunRecord:
+    def sampled(self) -> SampledRun:
         return self.records[0]
 
     @property
@@ -91,14 +91,14 @@ def stage_share(runs: VariantRuns, stage: str) -> float:
     return float(np.median(shares)) if shares else math.nan
 
 
-def series(record: RunRecord, column: str) -> tuple[np.ndarray, np.ndarray]:
+def series(record: SampledRun, column: str) -> tuple[np.ndarray, np.ndarray]:
     """(time, value) of one metric over a run's samples after t = 0."""
     t = np.array([s.row["time"] for s in record.samples[1:]], dtype=float)
     v = np.array([s.row.get(column, math.nan) for s in record.samples[1:]], dtype=float)
     return t, v
 
 
-def max_after(record: RunRecord, column: str, after: float = 0.0, absolute: bool = False) -> float:
+def max_after(record: SampledRun, column: str, after: float = 0.0, absolute: bool = False) -> float:
     """Largest sampled value at t >= after (t = 0 left out); of |value| with `absolute`."""
     t, v = series(record, column)
     v = np.abs(v) if absolute else v
@@ -106,7 +106,7 @@ def max_after(record: RunRecord, column: str, after: float = 0.0, absolute: bool
     return float(v[keep].max()) if keep.any() else math.nan
 
 
-def time_above(record: RunRecord, column: str, limit: float) -> float:
+def time_above(record: SampledRun, column: str, limit: float) -> float:
     """Simulated seconds during which the sampled value was above `limit` (sample-and-hold)."""
     t = np.array([s.row["time"] for s in record.samples], dtype=float)
     v = np.array([s.row.get(column, math.nan) for s in record.samples], dtype=float)

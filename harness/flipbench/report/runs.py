@@ -45,7 +45,9 @@ class Sample:
 
 
 @dataclass
-class RunRecord:
+class SampledRun:
+    """One run kept in memory: its steps.csv rows, stage times and the sampled states."""
+
     solver: str
     solver_version: str
     threads: int | None
@@ -92,7 +94,7 @@ class TimedRun:
         self.case = loaded.case
         self.keep_positions = keep_positions
         self.solver = factory(solver_name, self.case, seed_particles(self.case), threads=threads)
-        self.record = RunRecord(solver_name, str(getattr(self.solver, "version", "unknown")), threads)
+        self.record = SampledRun(solver_name, str(getattr(self.solver, "version", "unknown")), threads)
         self.sample_every = sample_every or self.case.time.output_every
         self.initial_volume: float | None = None
         self.simulation = Simulation(self.solver, self.case, [self], end=end, max_steps=max_steps,
@@ -107,7 +109,7 @@ class TimedRun:
         """Take one step (the caller checks `finished` first); sample when a sample time is reached."""
         self.simulation.step()
 
-    def run(self) -> RunRecord:
+    def run(self) -> SampledRun:
         self.simulation.run()
         return self.record
 
@@ -126,7 +128,11 @@ class TimedRun:
         self.record.samples.append(Sample(row, measured.histogram, kept))
 
 
-def stage_medians_ms(record: RunRecord, warmup: int = 0) -> dict[str, float]:
+#: The former name, still imported by report/threshold.py; remove once that imports SampledRun.
+RunRecord = SampledRun
+
+
+def stage_medians_ms(record: SampledRun, warmup: int = 0) -> dict[str, float]:
     """Median ms per stage over the steps after `warmup`; a stage that never ran is absent."""
     return timing.stage_medians_ms([{"stage_ns": row} for row in record.stage_ns], warmup)
 

@@ -25,7 +25,7 @@ import pandas as pd
 from .. import runner
 from ..cases import load_case
 from ..references import dam_break, evaluate_references, openfoam
-from ..references.compare import error_table
+from ..references.errors import error_table
 from ..solver_api import solver_problem
 
 FRONT, HEIGHT = "martin_moyce_1952_front", "martin_moyce_1952_height"

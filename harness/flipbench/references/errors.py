@@ -56,7 +56,7 @@ def error_stats(errors: np.ndarray) -> tuple[float, float, float]:
     return (float(np.sqrt(np.mean(errors**2))), float(np.abs(errors).max()), float(errors.mean()))
 
 
-def compare_on_data_times(reference: str, metric: str, units: str,
+def errors_on_data_times(reference: str, metric: str, units: str,
                           data_t: np.ndarray, data_y: np.ndarray,
                           run_t: np.ndarray, run_y: np.ndarray,
                           t_end: float = math.inf, checked: bool = True) -> ErrorRow:
@@ -103,7 +103,7 @@ def best_time_shift(data_t: np.ndarray, data_y: np.ndarray, run_t: np.ndarray, r
     return best if math.isfinite(best[1]) else (math.nan, math.nan)
 
 
-def compare_on_run_times(reference: str, metric: str, units: str, run_t: np.ndarray,
+def errors_on_run_times(reference: str, metric: str, units: str, run_t: np.ndarray,
                          run_y: np.ndarray, exact_y: np.ndarray, t_end: float = math.inf,
                          checked: bool = True) -> ErrorRow:
     """Compare with an analytic solution evaluated at the run's own output times (< t_end)."""

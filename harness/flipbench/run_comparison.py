@@ -32,7 +32,7 @@ class CompareError(Exception):
 
 
 @dataclass(frozen=True)
-class Run:
+class ComparedRun:
     folder: Path
     metrics: pd.DataFrame
     case: dict[str, Any]  # the resolved case (case.json), {} if absent
@@ -54,8 +54,8 @@ class MetricDiff:
 
 @dataclass(frozen=True)
 class Comparison:
-    a: Run
-    b: Run
+    a: ComparedRun
+    b: ComparedRun
     aligned: pd.DataFrame  # long table: time, metric, a, b, diff
     diffs: list[MetricDiff]
     times: int  # output times present in both runs
@@ -77,13 +77,13 @@ class Comparison:
         }
 
 
-def load_run(folder: str | Path) -> Run:
+def load_run(folder: str | Path) -> ComparedRun:
     """A completed, consistent run folder (run_folder.inspect), or CompareError saying why not."""
     try:
         info = run_folder.inspect(folder)
     except run_folder.RunFolderBroken as exc:
         raise CompareError(str(exc)) from None
-    return Run(info.folder, info.metrics, info.case, info.summary)
+    return ComparedRun(info.folder, info.metrics, info.case, info.summary)
 
 
 def parse_tolerances(items: list[str]) -> dict[str, float]:
@@ -120,7 +120,7 @@ def _difference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return diff
 
 
-def _time_tolerance(run: Run) -> float:
+def _time_tolerance(run: ComparedRun) -> float:
     every = (run.case.get("time") or {}).get("output_every")
     return 1e-6 * every if isinstance(every, (int, float)) and every > 0 else 1e-9
 
