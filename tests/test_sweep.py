@@ -275,6 +275,16 @@ def test_sweep_files_are_read_as_yaml_1_2_like_cases(tmp_path):
     ("sweep: 1\nstudies:\n  - case: x\n    set: [time.end]\n", "studies.0.set.0: 'time.end' is not a key=value"),
     ("sweep: 1\nstudies:\n  - case: x\n    axes: {a: [{label: x, sets: [a=1]}]}\n", "studies.0.axes.a.0.sets: unknown"),
     ("sweep: 1\nstudies:\n  - {case: x, axes: {a: []}}\n", "studies.0.axes.a: an axis needs at least one value"),
+    # Loaded by the plan loader (plans.load_yaml_model), like the gate and report plans:
+    # both unknown keys are found in one pass; the sweep names the first in the file.
+    ("sweep: 1\nextra: 1\nstudies:\n  - case: x\n    bogus: 2\n", ":2:1: extra: unknown key (allowed:"),
+    ("sweep: 1\nstudies:\n  - case: x\n    solver: [cpp]\n", "studies.0.solver: unknown key (did you mean 'solvers'?)"),
+    ("sweep: 1\nstudies:\n  - 5\n", ":3:5: studies.0: Input should be a valid dictionary"),
+    ("sweep: 1\nstudies:\n  - solvers: [cpp]\n", "studies.0.case: required key is missing"),
+    ("sweep: 1\nthreads: '2'\nstudies:\n  - case: x\n", ":2:10: threads: Input should be a valid integer"),
+    ("", ":1:1: <sweep>: the file is empty"),
+    ("- 1\n", ":1:1: <sweep>: a sweep file must be a YAML mapping"),
+    ("sweep: 1\nstudies: [\n", ": <sweep>: YAML syntax error"),
 ])
 def test_sweep_schema_errors_name_file_line_and_field(tmp_path, body, where):
     path = tmp_path / "bad.yaml"
@@ -283,6 +293,21 @@ def test_sweep_schema_errors_name_file_line_and_field(tmp_path, body, where):
         load_sweep(path)
     assert str(info.value).startswith(str(path)) and where in str(info.value), str(info.value)
     assert "\n" not in str(info.value)
+
+
+def test_a_sweep_that_is_not_a_small_regular_file_is_refused_without_reading_it(tmp_path):
+    with pytest.raises(SweepError, match="file not found"):
+        load_sweep(tmp_path / "missing.yaml")
+    with pytest.raises(SweepError, match=r"not a regular file \(a sweep file is a YAML file\)"):
+        load_sweep(tmp_path)
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)  # opened without blocking: refused, not waited on
+    with pytest.raises(SweepError, match="not a regular file"):
+        load_sweep(fifo)
+    huge = tmp_path / "huge.yaml"
+    huge.write_text("sweep: 1\n" + "#" * (1 << 20))
+    with pytest.raises(SweepError, match="more than a sweep file may be"):
+        load_sweep(huge)
 
 
 def test_an_empty_out_is_refused(tmp_path):

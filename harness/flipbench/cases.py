@@ -83,8 +83,8 @@ def _merge(base: Any, over: Any) -> Any:
 MAX_CASE_BYTES = 1 << 20
 
 
-def read_case_bytes(path: Path) -> bytes:
-    """The bytes of a regular case file of at most MAX_CASE_BYTES; CaseError otherwise.
+def read_case_bytes(path: Path, what: str = "case") -> bytes:
+    """The bytes of a regular case file (or plan, `what`) of at most MAX_CASE_BYTES; CaseError otherwise.
 
     Opened without blocking and checked to be a regular file before reading,
     so a FIFO, /dev/zero or a terminal is refused instead of waited on or read forever.
@@ -99,10 +99,10 @@ def read_case_bytes(path: Path) -> bytes:
     try:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
-            raise CaseError([CaseIssue(Mark(file, 1, 1), (), "not a regular file (a case is a YAML file)")])
+            raise CaseError([CaseIssue(Mark(file, 1, 1), (), f"not a regular file (a {what} is a YAML file)")])
         if info.st_size > MAX_CASE_BYTES:
             raise CaseError([CaseIssue(Mark(file, 1, 1), (), f"the file is {info.st_size:,} bytes, more "
-                                       f"than a case may be ({MAX_CASE_BYTES:,})")])
+                                       f"than a {what} may be ({MAX_CASE_BYTES:,})")])
         with os.fdopen(os.dup(fd), "rb") as f:
             data = f.read(MAX_CASE_BYTES + 1)
     except OSError as exc:
@@ -110,7 +110,7 @@ def read_case_bytes(path: Path) -> bytes:
     finally:
         os.close(fd)
     if len(data) > MAX_CASE_BYTES:
-        raise CaseError([CaseIssue(Mark(file, 1, 1), (), f"the file is larger than a case may be "
+        raise CaseError([CaseIssue(Mark(file, 1, 1), (), f"the file is larger than a {what} may be "
                                    f"({MAX_CASE_BYTES:,} bytes)")])
     return data
 

@@ -8,7 +8,8 @@ runs with one line per problem naming file:line:col and the key, the way
 case files are (the YAML position machinery of cases.py). Case paths are
 relative to the repository root (the gate's baselines record them so).
 `load_yaml_model` is the loader every plan kind uses (report plans:
-report/plan.py; sweeps keep their own format).
+report/plan.py; sweep files: sweep_file.py), `validate_model` validates a
+part of a file (a sweep's axis value) with the same positions.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from typing import Annotated, Any, Literal, TypeVar
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import paths
-from .case_yaml import CaseError, CaseIssue, Mark, mark_for, parse_yaml
+from .case_yaml import CaseError, CaseIssue, FieldPath, Mark, mark_for, parse_yaml
+from .cases import read_case_bytes
 
 ROOT = paths.project_root()
 PLANS = ROOT / "plans"
@@ -94,33 +96,43 @@ class ValidationPlan(Strict):
 def load_yaml_model(path: str | os.PathLike, model: type[Model], what: str) -> tuple[Model, dict]:
     """Read `path` as one `model`; raise cases.CaseError (file:line:col per problem).
 
-    Returns the model and the YAML marks (for checks across fields)."""
+    The file is read as a case file is (a regular file of at most 1 MiB, YAML
+    1.2 scalars, aliases bounded). Returns the model and the YAML marks (for
+    checks across fields)."""
     file = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CaseError([CaseIssue(Mark(file, 1, 1), (), f"cannot read the {what}: {exc}")]) from None
+        text = read_case_bytes(Path(path), what).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CaseError([CaseIssue(Mark(file, 1, 1), (), f"cannot read the {what}: not UTF-8 "
+                                   f"({exc.reason} at byte {exc.start})")]) from None
     data, marks = parse_yaml(text, file)
     if not isinstance(data, dict):
         raise CaseError([CaseIssue(Mark(file, 1, 1), (), f"a {what} must be a YAML mapping")])
+    return validate_model(model, data, marks), marks
+
+
+def validate_model(model: type[Model], data: Any, marks: dict, at: FieldPath = ()) -> Model:
+    """`data`, the part of a file at path `at`, as one `model`; CaseError with positions otherwise."""
     try:
-        return model.model_validate(data), marks
+        return model.model_validate(data)
     except ValidationError as exc:
-        raise CaseError([issue_from_pydantic(e, marks, model) for e in exc.errors()]) from None
+        raise CaseError([issue_from_pydantic(e, marks, model, at) for e in exc.errors()]) from None
 
 
-def issue_from_pydantic(error: Any, marks: dict, model: type[BaseModel]) -> CaseIssue:
-    """One pydantic error as a CaseIssue at the key's (or value's) YAML position."""
+def issue_from_pydantic(error: Any, marks: dict, model: type[BaseModel], at: FieldPath = ()) -> CaseIssue:
+    """One pydantic error of `model` (validated at path `at`) as a CaseIssue at the key's or value's position."""
     path = tuple("schema" if p == "schema_" else p for p in error["loc"])
     path = tuple(p for p in path if isinstance(p, int) or not str(p).startswith(("function-", "tuple[", "list[")))
     if error["type"] == "extra_forbidden":
         allowed = keys_at(model, path[:-1])
         close = difflib.get_close_matches(str(path[-1]), allowed, n=1)
         hint = f"did you mean '{close[0]}'?" if close else f"allowed: {', '.join(allowed)}"
-        return CaseIssue(mark_for(marks, path, key=True), path, f"unknown key ({hint})")
+        return CaseIssue(mark_for(marks, at + path, key=True), at + path, f"unknown key ({hint})")
     if error["type"] == "missing":
-        return CaseIssue(mark_for(marks, path[:-1]), path, "required key is missing")
-    return CaseIssue(mark_for(marks, path), path, error["msg"].removeprefix("Value error, "))
+        return CaseIssue(mark_for(marks, at + path[:-1]), at + path, "required key is missing")
+    if error["type"] == "model_type":  # pydantic names the model class here; the file knows no classes
+        return CaseIssue(mark_for(marks, at + path), at + path, "Input should be a valid dictionary")
+    return CaseIssue(mark_for(marks, at + path), at + path, error["msg"].removeprefix("Value error, "))
 
 
 def keys_at(model: type[BaseModel], path: tuple) -> list[str]:

@@ -1,9 +1,11 @@
-"""Sweep files: YAML 1.2 with source positions (the case loader's parser), a pydantic schema, expansion.
+"""Sweep files: a plan validated by the plan loader (flipbench.plans), and its expansion into points.
 
 A sweep file lists *studies*; each names a case, the solvers, fixed `set`
-overrides and *axes* (see flipbench.sweep and docs/reports.md). Every problem
-is one line `FILE:LINE:COL: field.path: what is wrong`, raised as SweepError
-before anything runs. Expansion is lazy (`Sweep.iter_points`), so a sweep of
+overrides and *axes* (see flipbench.sweep and docs/reports.md). It is read
+and validated as every plan is (`plans.load_yaml_model`: the case files'
+YAML 1.2 reader, pydantic models, file:line:col positions); a problem is
+raised as SweepError, one line `FILE:LINE:COL: field.path: what is wrong`
+(the first problem found), before anything runs. Expansion is lazy (`Sweep.iter_points`), so a sweep of
 millions of points starts at once; `Sweep.count` is computed, not counted.
 
 A point must test what its axes say: when a later override of a point sets
@@ -25,16 +27,23 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, StringConstraints
 
-from .case_yaml import CaseError, Mark, mark_for, parse_yaml
+from .case_yaml import CaseError, CaseIssue, FieldPath, Mark, mark_for
+from .plans import load_yaml_model, validate_model
 from .schema import SolverName
 
 SWEEP_SCHEMA = 1
-#: Sweep files are a few kilobytes; refuse to read more (a device or a huge file would hang).
-MAX_SWEEP_BYTES = 1 << 20
+_OVERRIDE = re.compile(r"^[^=\s][^=]*=.*$")
 
-Override = Annotated[str, StringConstraints(pattern=r"^[^=\s][^=]*=.*$")]
+
+def _is_override(text: str) -> str:
+    if not _OVERRIDE.match(text):
+        raise ValueError(f"{text!r} is not a key=value override")
+    return text
+
+
+Override = Annotated[str, AfterValidator(_is_override)]
 
 
 class SweepError(Exception):
@@ -66,7 +75,7 @@ class SweepFile(_Strict):
     name: Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_\-]+$")] | None = Field(
         None, description="names the result folder OUT/<name>/ (default: the file's stem)")
     threads: Annotated[int, Field(ge=1)] | None = Field(1, description="solver threads per point")
-    studies: list[dict] = Field(min_length=1, description="the studies (checked one by one)")
+    studies: list[StudyFile] = Field(min_length=1, description="the studies")
 
 
 @dataclass(frozen=True)
@@ -164,50 +173,27 @@ class Sweep:
 
 
 def _fail(mark: Mark, path: tuple, message: str) -> SweepError:
-    dotted = ".".join(str(p) for p in path) or "<sweep>"
-    return SweepError(f"{mark}: {dotted}: {' '.join(message.split())}")
+    return SweepError(_line(CaseIssue(mark, path, message)))
 
 
-def _read(path: Path, file: str) -> tuple[Any, dict]:
+def _line(issue: CaseIssue) -> str:
+    """A CaseIssue as the sweep's one line (the file itself is `<sweep>`, not `<case>`)."""
+    text = str(issue)
+    return text.replace(": <case>: ", ": <sweep>: ", 1) if not issue.path else text
+
+
+def _first_problem(exc: CaseError) -> SweepError:
+    """The sweep's error: the first unknown key in the file if any (the likeliest typo), else its first problem."""
+    unknown = [i for i in exc.issues if i.message.startswith("unknown key")]
+    issue = min(unknown or exc.issues, key=lambda i: (i.mark.line, i.mark.col))
+    return SweepError(_line(issue))
+
+
+def _validated(model: type[BaseModel], data: Any, marks: dict, at: FieldPath) -> Any:
     try:
-        if not path.is_file():
-            raise SweepError(f"{file}: {'file not found' if not path.exists() else 'not a regular file'}")
-        with path.open("rb") as handle:
-            raw = handle.read(MAX_SWEEP_BYTES + 1)
-        if len(raw) > MAX_SWEEP_BYTES:
-            raise SweepError(f"{file}: larger than {MAX_SWEEP_BYTES // 1024} KiB; not a sweep file")
-        text = raw.decode("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SweepError(f"{file}: cannot read file: {exc}".split("\n")[0]) from None
-    try:
-        data, marks = parse_yaml(text, file)  # YAML 1.2 scalars, positions, alias-bomb guard
+        return validate_model(model, data, marks, at)
     except CaseError as exc:
-        raise SweepError(str(exc.issues[0])) from None
-    if not isinstance(data, dict):
-        raise _fail(Mark(file, 1, 1), (), "a sweep must be a YAML mapping")
-    return data, marks
-
-
-def _validated(model: type[BaseModel], data: Any, marks: dict, prefix: tuple) -> Any:
-    try:
-        return model.model_validate(data)
-    except ValidationError as exc:
-        errors = exc.errors()
-        error = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
-        path = prefix + tuple(p for p in error["loc"] if isinstance(p, int) or "[" not in str(p))
-        message = error["msg"].removeprefix("Value error, ")
-        if error["type"] == "extra_forbidden":
-            allowed = ", ".join(info.alias or n for n, info in model.model_fields.items())
-            message = f"unknown key (allowed: {allowed})"
-            return_mark = mark_for(marks, path, key=True)
-        elif error["type"] == "missing":
-            return_mark = mark_for(marks, path[:-1])
-            message = "required key is missing"
-        else:
-            return_mark = mark_for(marks, path)
-            if error["type"] == "string_pattern_mismatch" and "set" in map(str, path):
-                message = f"{error.get('input')!r} is not a key=value override"
-        raise _fail(return_mark, path, message) from None
+        raise _first_problem(exc) from None
 
 
 def _value_text(value: Any) -> str:
@@ -284,11 +270,8 @@ def _check_axes_survive(study: Study, marks: dict, where: tuple) -> None:
                                 f"axis, or keep the key out of the later axis)")
 
 
-def _study(raw: Any, index: int, base_dir: Path, threads: int | None, marks: dict) -> Study:
+def _study(spec: StudyFile, index: int, base_dir: Path, threads: int | None, marks: dict) -> Study:
     where = ("studies", index)
-    if not isinstance(raw, dict):
-        raise _fail(mark_for(marks, where), where, "a study must be a mapping with case, solvers and axes")
-    spec = _validated(StudyFile, raw, marks, where)
     axes = {name: _axis_options(name, values, marks, where + ("axes", name)) for name, values in spec.axes.items()}
     study = Study(spec.name or f"study{index}", str((base_dir / spec.case).resolve()), list(spec.solvers),
                   tuple(spec.set), spec.design, axes, threads)
@@ -304,12 +287,14 @@ def load_sweep(path: str | os.PathLike) -> Sweep:
     """
     path = Path(path)
     file = str(path)
-    data, marks = _read(path, file)
-    top = _validated(SweepFile, data, marks, ())
+    try:
+        top, marks = load_yaml_model(path, SweepFile, "sweep file")
+    except CaseError as exc:
+        raise _first_problem(exc) from None
     name = top.name or path.stem
     if not re.fullmatch(r"[A-Za-z0-9_\-]+", name):
         raise _fail(Mark(file, 1, 1), ("name",), f"{name!r} must match [A-Za-z0-9_-]+ (it names OUT/<name>/)")
     sweep = Sweep(name, path, top.threads)
-    for index, raw in enumerate(top.studies):
-        sweep.studies.append(_study(raw, index, path.parent, top.threads, marks))
+    for index, spec in enumerate(top.studies):
+        sweep.studies.append(_study(spec, index, path.parent, top.threads, marks))
     return sweep
