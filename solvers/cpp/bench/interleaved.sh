@@ -46,8 +46,8 @@ build() {  # build LABEL COMMIT
   mkdir -p "$out/$label/src"
   git -C "$repo" archive "$commit" solvers/cpp | tar -x -C "$out/$label/src"
   cmake -S "$out/$label/src/solvers/cpp" -B "$out/$label/build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
-    -DFLIPBENCH_TESTS=OFF -DFLIPBENCH_BENCH=ON -DFLIPBENCH_COMMIT_ID="$commit" > "$out/$label/configure.log"
-  cmake --build "$out/$label/build" > "$out/$label/build.log"
+    -DFLIPBENCH_TESTS=OFF -DFLIPBENCH_BENCH=ON -DFLIPBENCH_COMMIT_ID="$commit" > "$out/$label/configure.log" 2>&1
+  cmake --build "$out/$label/build" > "$out/$label/build.log" 2>&1 || { echo "$0: building $label failed, see $out/$label/build.log" >&2; exit 1; }
   echo "$commit" > "$out/$label/commit"
   echo "built $label = $commit"
 }

@@ -343,8 +343,9 @@ void record_cost(PoissonWorkspace& ws, bool parallel, double ns, int iterations,
 // multiple of the guess nearest the solution in the A-norm, whose error
 // ||x - x*||_A is then below the zero start's whenever g.b != 0 (the energy
 // 1/2 x.Ax - x.b falls by (g.b)^2 / (2 g.A g)). False (xc = 0) when the guess
-// carries nothing. The residual may still start near ||b||: what the guess
-// removes is the smooth error CG is slow on.
+// carries nothing. Its residual may still be about ||b|| (0.4-1.2 ||b|| on
+// dense_blob and the 3D dam break): the iterations it saves come from the
+// error it removes, not from a smaller first residual.
 bool load_guess(PoissonWorkspace& ws, const float* guess, int threads) {
   const std::size_t m = ws.cells.size();
   parallel_for(m, threads, [&](std::size_t i) { ws.xc[i] = double(guess[ws.cells[i]]); });
