@@ -36,7 +36,10 @@ add_library(flipcore STATIC
   src/viscosity.cpp
   src/walls.cpp)
 target_include_directories(flipcore PUBLIC include)
-target_compile_options(flipcore PRIVATE -Wall -Wextra)
+# -ffp-contract=off: no multiply-add is fused where the target has FMA (the
+# AVX2 clones of stencil_batch.hpp, -march options), so every build computes
+# the same bits; on plain x86-64 it changes nothing.
+target_compile_options(flipcore PRIVATE -Wall -Wextra -ffp-contract=off)
 set_target_properties(flipcore PROPERTIES POSITION_INDEPENDENT_CODE ON)
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   target_compile_options(flipcore PRIVATE -O3)
@@ -44,13 +47,10 @@ endif()
 if(OpenMP_CXX_FOUND)
   target_link_libraries(flipcore PUBLIC OpenMP::OpenMP_CXX)
 endif()
-# Either target: -ffp-contract=off keeps FMA from fusing a multiply and an add,
-# so the results are bit-identical to the portable build's (tested with the
-# particle checksum of flipcore_bench).
 if(FLIPBENCH_NATIVE)
-  target_compile_options(flipcore PRIVATE -march=native -ffp-contract=off)
+  target_compile_options(flipcore PRIVATE -march=native)
 elseif(FLIPBENCH_X86_64_V3)
-  target_compile_options(flipcore PRIVATE -march=x86-64-v3 -ffp-contract=off)
+  target_compile_options(flipcore PRIVATE -march=x86-64-v3)
 endif()
 if(FLIPBENCH_SANITIZE)
   set(FLIPBENCH_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
@@ -77,10 +77,11 @@ if(FLIPBENCH_PYTHON)
   string(TOUPPER "${CMAKE_BUILD_TYPE}" FLIPBENCH_BUILD_TYPE_UPPER)
   # The flags the core is compiled with, as build_info() reports them (Release: -O3 -DNDEBUG).
   string(STRIP "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${FLIPBENCH_BUILD_TYPE_UPPER}}" FLIPBENCH_FLAGS_TEXT)
+  string(APPEND FLIPBENCH_FLAGS_TEXT " -ffp-contract=off")
   if(FLIPBENCH_NATIVE)
-    string(APPEND FLIPBENCH_FLAGS_TEXT " -march=native -ffp-contract=off")
+    string(APPEND FLIPBENCH_FLAGS_TEXT " -march=native")
   elseif(FLIPBENCH_X86_64_V3)
-    string(APPEND FLIPBENCH_FLAGS_TEXT " -march=x86-64-v3 -ffp-contract=off")
+    string(APPEND FLIPBENCH_FLAGS_TEXT " -march=x86-64-v3")
   endif()
   if(OpenMP_CXX_FOUND)
     string(APPEND FLIPBENCH_FLAGS_TEXT " ${OpenMP_CXX_FLAGS}")

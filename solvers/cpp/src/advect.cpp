@@ -77,45 +77,53 @@ void push_out_of_obstacles(const State& s, float x[3], float v[3]) {
   }
 }
 
-void advect_particles(State& s) {
+namespace {
+
+// Moves the particles [begin, begin + count); first_stage: rk2's first-stage
+// velocities, or null.
+FLIPBENCH_BATCH_KERNEL void advect_batch(State& s, const float* first_stage, std::size_t begin, int count) {
   Particles& p = s.particles;
   const float dt = float(s.dt);
-  const bool rk2 = s.config.advection == Advection::rk2;
-  const float* first_stage = s.grid_velocity_at_particle_valid ? s.grid_velocity_at_particle.data() : nullptr;
   const float* const position[3] = {p.pos(0), p.pos(1), p.pos(2)};
   const float* const velocity[3] = {p.vel(0), p.vel(1), p.vel(2)};
-  const std::size_t batches = (p.count + kBatch - 1) / kBatch;
-  parallel_for(batches, s.threads, [&](std::size_t b) {
-    const std::size_t begin = b * kBatch;
-    const int count = int(std::min<std::size_t>(kBatch, p.count - begin));
-    alignas(32) float x[3][kBatch], v[3][kBatch];
-    load_batch(position, begin, count, x);
-    load_batch(velocity, begin, count, v);
-    if (rk2) {
-      alignas(32) float v1[3][kBatch], mid[3][kBatch], v2[3][kBatch];
-      if (first_stage) {
-        const float* const sampled[3] = {first_stage, first_stage + p.count, first_stage + 2 * p.count};
-        load_batch(sampled, begin, count, v1);
-      } else {
-        sample_grid_velocity(s, x, count, v1);
-      }
-      for (int a = 0; a < 3; ++a)
-        for (int q = 0; q < kBatch; ++q) mid[a][q] = x[a][q] + 0.5f * dt * v1[a][q];
-      sample_grid_velocity(s, mid, count, v2);
-      for (int a = 0; a < 3; ++a)
-        for (int q = 0; q < kBatch; ++q) x[a][q] += dt * v2[a][q];
+  alignas(32) float x[3][kBatch], v[3][kBatch];
+  load_batch(position, begin, count, x);
+  load_batch(velocity, begin, count, v);
+  if (s.config.advection == Advection::rk2) {
+    alignas(32) float v1[3][kBatch], mid[3][kBatch], v2[3][kBatch];
+    if (first_stage) {
+      const float* const sampled[3] = {first_stage, first_stage + p.count, first_stage + 2 * p.count};
+      load_batch(sampled, begin, count, v1);
     } else {
-      for (int a = 0; a < 3; ++a)
-        for (int q = 0; q < kBatch; ++q) x[a][q] += dt * v[a][q];
+      sample_grid_velocity(s, x, count, v1);
     }
-    for (int q = 0; q < count; ++q) {
-      float xq[3] = {x[0][q], x[1][q], x[2][q]}, vq[3] = {v[0][q], v[1][q], v[2][q]};
-      keep_particle_inside(s, xq, vq);
-      for (int a = 0; a < 3; ++a) {
-        p.pos(a)[begin + std::size_t(q)] = xq[a];
-        p.vel(a)[begin + std::size_t(q)] = vq[a];
-      }
+    for (int a = 0; a < 3; ++a)
+      for (int q = 0; q < kBatch; ++q) mid[a][q] = x[a][q] + 0.5f * dt * v1[a][q];
+    sample_grid_velocity(s, mid, count, v2);
+    for (int a = 0; a < 3; ++a)
+      for (int q = 0; q < kBatch; ++q) x[a][q] += dt * v2[a][q];
+  } else {
+    for (int a = 0; a < 3; ++a)
+      for (int q = 0; q < kBatch; ++q) x[a][q] += dt * v[a][q];
+  }
+  for (int q = 0; q < count; ++q) {
+    float xq[3] = {x[0][q], x[1][q], x[2][q]}, vq[3] = {v[0][q], v[1][q], v[2][q]};
+    keep_particle_inside(s, xq, vq);
+    for (int a = 0; a < 3; ++a) {
+      p.pos(a)[begin + std::size_t(q)] = xq[a];
+      p.vel(a)[begin + std::size_t(q)] = vq[a];
     }
+  }
+}
+
+}  // namespace
+
+void advect_particles(State& s) {
+  const std::size_t n = s.particles.count;
+  const float* first_stage = s.grid_velocity_at_particle_valid ? s.grid_velocity_at_particle.data() : nullptr;
+  parallel_for((n + kBatch - 1) / kBatch, s.threads, [&](std::size_t b) {
+    const std::size_t begin = b * kBatch;
+    advect_batch(s, first_stage, begin, int(std::min<std::size_t>(kBatch, n - begin)));
   }, kMinParallelItems / kBatch);
   s.sort.valid = false;
   s.grid_velocity_at_particle_valid = false;

@@ -41,6 +41,8 @@ void classify_cells(State& s) {
   s.classified = true;
 }
 
+namespace {
+
 // The cell-centre weights of one axis for a batch of particles, with the weight
 // of a node beyond the wall dropped (docs/method.md stage 1): the solid there
 // counts through the ghost density.
@@ -59,7 +61,7 @@ inline void density_axis_batch(const float* x, float inv_h, int n, DensityAxisBa
   }
 }
 
-void splat_batch(const State& s, double* sum, std::size_t begin, int count) {
+FLIPBENCH_BATCH_KERNEL void splat_batch(const State& s, double* sum, std::size_t begin, int count) {
   const Particles& p = s.particles;
   const float* const axis[3] = {p.pos(0), p.pos(1), p.pos(2)};
   alignas(32) float x[3][kBatch];
@@ -82,6 +84,8 @@ void splat_batch(const State& s, double* sum, std::size_t begin, int count) {
       }
   }
 }
+
+}  // namespace
 
 void estimate_density(State& s) {
   double* sum = s.weight_sum.data.data();

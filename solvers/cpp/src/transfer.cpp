@@ -55,7 +55,7 @@ inline void scatter_value(FaceAccumulator* node, const Corners& c, double v) {
 
 // PIC/FLIP: the particles [begin, begin + count) of one tile range, their
 // stencils computed as a batch; each accumulator receives them in order.
-void scatter_batch(State& s, std::size_t begin, int count) {
+FLIPBENCH_BATCH_KERNEL void scatter_batch(State& s, std::size_t begin, int count) {
   const Particles& p = s.particles;
   const float* const axis[3] = {p.pos(0), p.pos(1), p.pos(2)};
   alignas(32) float x[3][kBatch];
@@ -185,41 +185,46 @@ inline FloatPair interpolate_pair(const float* pairs, const Corners& c) {
   return lerp_pair(lerp_pair(c00, c10, c.fy), lerp_pair(c01, c11, c.fy), c.fz);
 }
 
-void grid_to_particles_flip(State& s, float* sampled) {
+// FLIP G2P of the particles [begin, begin + count).
+FLIPBENCH_BATCH_KERNEL void g2p_flip_batch(State& s, float* sampled, float r, bool walls, std::size_t begin,
+                                           int count) {
   Particles& p = s.particles;
+  const float* const axis[3] = {p.pos(0), p.pos(1), p.pos(2)};
+  alignas(32) float x[3][kBatch];
+  load_batch(axis, begin, count, x);
+  StencilBatch st;
+  make_stencil_batch(x, s.inv_h, s.cells, st);
+  // No-slip domain walls (walls.hpp); 1 leaves free slip exact.
+  float w[kBatch][3];
+  for (int q = 0; q < count; ++q) {
+    w[q][0] = w[q][1] = w[q][2] = 1.0f;
+    if (walls) {
+      const float xq[3] = {x[0][q], x[1][q], x[2][q]};
+      tangential_wall_factors(s, xq, w[q]);
+    }
+  }
+  #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
+  for (int a = 0; a < 3; ++a) {
+    CornerBatch c;
+    corner_batch(s.velocity[a].dims, st, a, c);
+    const float* pairs = s.flip_pairs[a].data();
+    float* v = p.vel(a) + begin;
+    for (int q = 0; q < count; ++q) {
+      const FloatPair both = interpolate_pair(pairs, c.at(q)) * w[q][a];
+      if (sampled) sampled[a * p.count + begin + std::size_t(q)] = both[0];
+      v[q] = r * v[q] + both[1];
+    }
+  }
+}
+
+void grid_to_particles_flip(State& s, float* sampled) {
+  const std::size_t n = s.particles.count;
   const float r = float(s.config.flip_ratio);
   pair_flip_grid(s, r);
   const bool walls = has_no_slip_walls(s.config);
-  const float* const axis[3] = {p.pos(0), p.pos(1), p.pos(2)};
-  const std::size_t batches = (p.count + kBatch - 1) / kBatch;
-  parallel_for(batches, s.threads, [&](std::size_t b) {
+  parallel_for((n + kBatch - 1) / kBatch, s.threads, [&](std::size_t b) {
     const std::size_t begin = b * kBatch;
-    const int count = int(std::min<std::size_t>(kBatch, p.count - begin));
-    alignas(32) float x[3][kBatch];
-    load_batch(axis, begin, count, x);
-    StencilBatch st;
-    make_stencil_batch(x, s.inv_h, s.cells, st);
-    // No-slip domain walls (walls.hpp); 1 leaves free slip exact.
-    float w[kBatch][3];
-    for (int q = 0; q < count; ++q) {
-      w[q][0] = w[q][1] = w[q][2] = 1.0f;
-      if (walls) {
-        const float xq[3] = {x[0][q], x[1][q], x[2][q]};
-        tangential_wall_factors(s, xq, w[q]);
-      }
-    }
-    #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
-    for (int a = 0; a < 3; ++a) {
-      CornerBatch c;
-      corner_batch(s.velocity[a].dims, st, a, c);
-      const float* pairs = s.flip_pairs[a].data();
-      float* v = p.vel(a) + begin;
-      for (int q = 0; q < count; ++q) {
-        const FloatPair both = interpolate_pair(pairs, c.at(q)) * w[q][a];
-        if (sampled) sampled[a * p.count + begin + std::size_t(q)] = both[0];
-        v[q] = r * v[q] + both[1];
-      }
-    }
+    g2p_flip_batch(s, sampled, r, walls, begin, int(std::min<std::size_t>(kBatch, n - begin)));
   }, kMinParallelItems / kBatch);
 }
 
