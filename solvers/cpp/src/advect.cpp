@@ -81,7 +81,7 @@ namespace {
 
 // Moves the particles [begin, begin + count); first_stage: rk2's first-stage
 // velocities, or null.
-FLIPBENCH_BATCH_KERNEL void advect_batch(State& s, const float* first_stage, std::size_t begin, int count) {
+FLIPBENCH_KERNEL void advect_batch(State& s, const float* first_stage, std::size_t begin, int count) {
   Particles& p = s.particles;
   const float dt = float(s.dt);
   const float* const position[3] = {p.pos(0), p.pos(1), p.pos(2)};

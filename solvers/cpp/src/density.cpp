@@ -61,7 +61,7 @@ inline void density_axis_batch(const float* x, float inv_h, int n, DensityAxisBa
   }
 }
 
-FLIPBENCH_BATCH_KERNEL void splat_batch(const State& s, double* sum, std::size_t begin, int count) {
+FLIPBENCH_KERNEL void splat_batch(const State& s, double* sum, std::size_t begin, int count) {
   const Particles& p = s.particles;
   const float* const axis[3] = {p.pos(0), p.pos(1), p.pos(2)};
   alignas(32) float x[3][kBatch];

@@ -8,6 +8,7 @@
 #include <omp.h>
 #endif
 
+#include "dispatch.hpp"
 #include "parallel.hpp"
 
 namespace flipcore {
@@ -113,7 +114,7 @@ void plan_sweeps(PoissonWorkspace& ws, int parts) {
 }
 
 // Part `t` of the `sweep`-th preconditioner application (counted from 0).
-void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep) {
+FLIPBENCH_KERNEL void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep) {
   const int nz = ws.dims.nz;
   const std::uint32_t* bound = ws.sweep_bounds.data();
   std::atomic<long>& forward = ws.progress[std::size_t(t)].planes;
@@ -263,8 +264,8 @@ namespace {
 // take the same branches; barriers separate the steps that read other
 // threads' entries.
 // `warm`: x holds the starting guess and q = A x (else x = 0).
-int cg_iterations(PoissonWorkspace& ws, const SolveSettings& settings, double target, bool warm, int t,
-                  int parts) {
+FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& settings, double target, bool warm,
+                                   int t, int parts) {
   const std::size_t m = ws.cells.size();
   const bool precondition = settings.preconditioner != Preconditioner::none;
   const Range own = share(m, t, parts);

@@ -55,7 +55,7 @@ inline void scatter_value(FaceAccumulator* node, const Corners& c, double v) {
 
 // PIC/FLIP: the particles [begin, begin + count) of one tile range, their
 // stencils computed as a batch; each accumulator receives them in order.
-FLIPBENCH_BATCH_KERNEL void scatter_batch(State& s, std::size_t begin, int count) {
+FLIPBENCH_KERNEL void scatter_batch(State& s, std::size_t begin, int count) {
   const Particles& p = s.particles;
   const float* const axis[3] = {p.pos(0), p.pos(1), p.pos(2)};
   alignas(32) float x[3][kBatch];
@@ -186,8 +186,8 @@ inline FloatPair interpolate_pair(const float* pairs, const Corners& c) {
 }
 
 // FLIP G2P of the particles [begin, begin + count).
-FLIPBENCH_BATCH_KERNEL void g2p_flip_batch(State& s, float* sampled, float r, bool walls, std::size_t begin,
-                                           int count) {
+FLIPBENCH_KERNEL void g2p_flip_batch(State& s, float* sampled, float r, bool walls, std::size_t begin,
+                                     int count) {
   Particles& p = s.particles;
   const float* const axis[3] = {p.pos(0), p.pos(1), p.pos(2)};
   alignas(32) float x[3][kBatch];
