@@ -29,9 +29,14 @@ def spread(values: list[float]) -> dict[str, float]:
             "min_ms": round(min(values), 3), "max_ms": round(max(values), 3)}
 
 
+def read_json(path: str) -> dict:
+    with open(path, encoding="utf-8") as handle:
+        return json.load(handle)
+
+
 def pool(paths: list[str], commit: str) -> dict:
-    runs = [json.load(open(path, encoding="utf-8")) for path in paths]
-    stage_names = [name for name in runs[0]["stages"]]
+    runs = [read_json(path) for path in paths]
+    stage_names = list(runs[0]["stages"])
     stage_stats = {name: spread([run["stages"][name] for run in runs if name in run["stages"]])
                    for name in stage_names}
     step = spread([run["median_ms"] for run in runs])
@@ -43,7 +48,7 @@ def pool(paths: list[str], commit: str) -> dict:
             "run_medians_ms": [run["median_ms"] for run in runs]}
 
 
-def flipbench_command(out: str) -> list[str] | None:
+def flipbench_command() -> list[str] | None:
     repo = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
     for candidate in (shutil.which("flipbench"), os.path.join(repo, ".venv", "bin", "flipbench")):
         if candidate and os.access(candidate, os.X_OK):
@@ -67,7 +72,7 @@ def main() -> int:
         print(__doc__, file=sys.stderr)
         return 2
     out, commits, scenes = sys.argv[1], {"base": sys.argv[2], "new": sys.argv[3]}, sys.argv[4:]
-    command = flipbench_command(out)
+    command = flipbench_command()
     for scene in scenes:
         pooled = {}
         for label in ("base", "new"):
