@@ -24,6 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from . import paths
 from .case_yaml import CaseError, CaseIssue, FieldPath, Mark, mark_for, parse_yaml
 from .cases import read_case_bytes
+from .vocabulary import SOLVER_NAMES
 
 ROOT = paths.project_root()
 PLANS = ROOT / "plans"
@@ -34,6 +35,7 @@ Model = TypeVar("Model", bound=BaseModel)
 Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_\-]+$")]
 Label = Annotated[str, Field(pattern=r"^[A-Za-z0-9_\-][A-Za-z0-9_.\-]*$")]  # a folder name, not a path
 Overrides = list[Annotated[str, Field(pattern=r"^[^=]+=.*$")]]
+Solver = Literal[SOLVER_NAMES]  # type: ignore[valid-type] - the registry's solvers (peers aside)
 
 
 class Strict(BaseModel):
@@ -200,7 +202,7 @@ class ProfileRun(Strict):
     """One run of a profile section: a case (folder under cases/) on a solver, a variant of it."""
 
     case: Name = Field(description="Case folder name under cases/.")
-    solver: Literal["cpp", "python"] = Field(description="Solver.")
+    solver: Solver = Field(description="Solver.")
     set: Overrides = Field(default_factory=list, description="--set overrides: the variant.")
     variant: str = Field("as in the case file", description="What the overrides change, in words.")
     threads: Annotated[int, Field(ge=1, le=256)] | None = Field(None, description="Solver threads.")

@@ -22,7 +22,8 @@ from pydantic import Field
 
 from .. import paths
 from ..case_yaml import CaseError, CaseIssue, Mark, mark_for
-from ..plans import Name, Strict, load_yaml_model
+from ..plans import Name, Solver, Strict, load_yaml_model
+from ..vocabulary import ANY_SOLVER_NAMES
 
 PLAN_FILE = "plan.yaml"
 REPORTS = paths.project_root() / "reports"
@@ -37,7 +38,7 @@ class Frame(Strict):
 
 class Table4(Strict):
     case: str = Field(description="Case folder, relative to the plan file.")
-    solver: Literal["cpp", "python"] = Field("cpp", description="Solver timed.")
+    solver: Solver = Field("cpp", description="Solver timed.")
     overrides: list[str] = Field(default_factory=list, description="Overrides common to every run.")
     modes: list[Mode] = Field(["off", "always", "adaptive"], min_length=2, description="Modes compared.")
     threads: list[Annotated[int, Field(ge=1, le=256)]] = Field([1, 2], min_length=1,
@@ -50,7 +51,7 @@ class Table4(Strict):
 class MapCase(Strict):
     case: str = Field(description="Case folder, relative to the plan file.")
     label: Name = Field(description="Short name in tables and figures.")
-    solver: Literal["cpp", "python"] = "cpp"
+    solver: Solver = "cpp"
     overrides: list[str] = Field(default_factory=list, description="The variant swept (end time, grid).")
     variant: str = Field("as in the case file", description="What the overrides change, in words.")
     repeats: Annotated[int, Field(ge=1, le=100)] = Field(3, description="Interleaved repeats per point.")
@@ -70,7 +71,7 @@ class ThresholdMap(Strict):
 
 class SmallBlob(Strict):
     case: str = Field(description="Case folder, relative to the plan file.")
-    solver: Literal["cpp", "python"] = "cpp"
+    solver: Solver = "cpp"
     overrides: list[str] = Field(default_factory=list)
     repeats: Annotated[int, Field(ge=1, le=100)] = 6
     threads: Annotated[int, Field(ge=1, le=256)] | None = 1
@@ -84,7 +85,7 @@ class ComparedCase(Strict):
 
 class SolversCompared(Strict):
     cases: list[ComparedCase] = Field(min_length=1, description="Scenes compared.")
-    solvers: list[str] = Field(["cpp", "python", "splishsplash"], min_length=1,
+    solvers: list[str] = Field(list(ANY_SOLVER_NAMES), min_length=1,
                                description="Registry names; unavailable ones are listed as skipped.")
     refine: list[Annotated[float, Field(gt=0, le=16)]] = Field([0.25, 0.5], min_length=1,
                                                                description="domain.refine values.")
