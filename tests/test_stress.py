@@ -197,12 +197,32 @@ def _solver_case_params():
 
 @pytest.mark.parametrize("solver, name", list(_solver_case_params()))
 def test_stress_case_keeps_every_invariant_at_every_step(solver, name):
-    case = _case(name)
+    _assert_stable_at_every_step(solver, _case(name))
+
+
+def _assert_stable_at_every_step(solver: str, case) -> None:
     particles = seed_particles(case)
     watched = stability.watch(make_solver(solver, case, particles, threads=1), case,
                               case.time.max_steps, particles.count)
     assert len(watched.steps) == case.time.max_steps
     assert watched.violations == [], "\n".join(map(str, watched.violations[:10]))
+
+
+#: Stress cases with other methods switched on (the scenes of the C++ stress_test.cpp that the
+#: library has no file for): the same invariants, asserted here once for both solvers.
+VARIANTS = {
+    "packed_8x_apic_local": ("packed_8x", ["transfer.scheme=apic", "density_correction.scope=local"]),
+    "jet_into_wall_explicit_viscosity": ("jet_into_wall", [
+        "effects=[gravity, pressure, viscosity]", "physics.viscosity=0.01",
+        "viscosity_solver.method=explicit"]),
+}
+
+
+@pytest.mark.parametrize("solver", ["cpp", "python"])
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_stress_variant_keeps_every_invariant_at_every_step(solver, variant):
+    name, overrides = VARIANTS[variant]
+    _assert_stable_at_every_step(solver, load_case(STRESS_CASES[name], overrides).case)
 
 
 @pytest.mark.parametrize("solver", ["cpp", "python"])

@@ -93,42 +93,28 @@ std::vector<StressCase> stress_cases() {
   return cases;
 }
 
-bool inside_any_obstacle(const Config& c, const float x[3]) {
-  for (const SolidBox& box : c.obstacles) {
-    bool in = true;
-    for (int a = 0; a < 3; ++a) in = in && box.min[a] <= x[a] && x[a] < box.max[a];
-    if (in) return true;
-  }
-  return false;
-}
-
 void PrintTo(const StressCase& c, std::ostream* os) { *os << c.name; }
 
+// The stability invariants (finite state, particle count, every particle inside and out of
+// solids, energy, volume, dt <= the CFL limit) are defined once, in harness/flipbench/stability.py,
+// and asserted after every step of the stress cases of cases/stress/ and their variants (the
+// counterparts of these scenes) for both solvers by tests/test_stress.py, and by the gate. What
+// only this test covers: the scenes on two threads in the sanitizer build (ASan/UBSan report any
+// out-of-bounds or undefined step), and particle identity, which the harness does not check:
+// after the steps (sorting, resampling, the correction move) every id is held by one particle.
 class Stress : public ::testing::TestWithParam<StressCase> {};
 
-TEST_P(Stress, ConservesParticleCountAndKeepsEveryParticleInside) {
+TEST_P(Stress, KeepsEveryParticleIdOnceOnTwoThreads) {
   const testing::Scene scene = GetParam().build();
   Solver solver = scene.solver(2);
   const std::size_t n = scene.count();
-  for (int step = 0; step < GetParam().steps; ++step) {
-    const StepStats& st = solver.step();
-    ASSERT_TRUE(std::isfinite(st.dt) && st.dt > 0.0);
-    ASSERT_LE(st.dt, scene.config.cfl * scene.config.h / std::max(st.max_speed, 1e-30) * (1 + 1e-12));
-  }
+  for (int step = 0; step < GetParam().steps; ++step) solver.step();
   const State& s = solver.state();
   ASSERT_EQ(s.particles.count, n);
   std::vector<int> seen(n, 0);
   for (std::size_t q = 0; q < n; ++q) {
     ASSERT_LT(s.particles.id[q], n);
     ++seen[s.particles.id[q]];
-    float x[3];
-    for (int a = 0; a < 3; ++a) {
-      x[a] = s.particles.pos(a)[q];
-      ASSERT_TRUE(std::isfinite(s.particles.vel(a)[q]));
-      ASSERT_GT(x[a], 0.0f) << "particle " << q << " axis " << a;
-      ASSERT_LT(double(x[a]), s.extent[a]) << "particle " << q << " axis " << a;
-    }
-    ASSERT_FALSE(inside_any_obstacle(scene.config, x)) << "particle " << q;
   }
   for (std::size_t q = 0; q < n; ++q) ASSERT_EQ(seen[q], 1) << "id " << q;
 }
