@@ -7,7 +7,7 @@ import sys
 import typing
 
 import pytest
-from flipbench import schema, solver_api, vocabulary
+from flipbench import resources, schema, solver_api, vocabulary
 from flipbench.runner import STEPS_COLUMNS
 
 
@@ -34,6 +34,12 @@ def test_the_schema_lists_exactly_the_registered_solvers():
     assert typing.get_args(schema.SolverName) == (*vocabulary.SOLVERS, *vocabulary.PEER_SOLVERS)
     # Peers run only when named: a case's default solvers are flipbench's own.
     assert schema.Case.model_fields["solvers"].default_factory() == list(vocabulary.SOLVERS)
+
+
+def test_every_registered_solver_has_measured_memory_costs():
+    # The memory guard refuses a case before it runs from these (resources.py); a solver added to
+    # the registry without them would fail every case that lists it.
+    assert set(resources.BYTES_PER_PARTICLE) == set(resources.BYTES_PER_CELL) == set(vocabulary.ANY_SOLVER_NAMES)
 
 
 def test_an_unknown_solver_is_named_with_the_registered_ones():
