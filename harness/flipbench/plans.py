@@ -5,7 +5,7 @@
 
 Each plan is one pydantic model; a bad plan is refused before anything
 runs with one line per problem naming file:line:col and the key, the way
-case files are (the YAML position machinery of cases.py). Case paths are
+case files are (the YAML position machinery of case_yaml.py). Case paths are
 relative to the repository root (the gate's baselines record them so).
 `load_yaml_model` is the loader every plan kind uses (report plans:
 report/plan.py; sweep files: sweep_file.py), `validate_model` validates a

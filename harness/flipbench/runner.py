@@ -234,17 +234,17 @@ def _solver_info(solver: Any, name: str) -> dict[str, Any]:
 
 
 class RunFolderSink:
-    """Simulation sink: each step into the recorder; each output state measured and written."""
+    """Simulation sink: each step into the run folder's writer; each output state measured and written."""
 
-    def __init__(self, recorder: RunFolderWriter):
-        self.recorder = recorder
+    def __init__(self, writer: RunFolderWriter):
+        self.writer = writer
 
     def on_step(self, sim: Simulation, step: Step) -> None:
-        self.recorder.add_steps([step.stats])  # kept even when a later step crashes
+        self.writer.add_steps([step.stats])  # kept even when a later step crashes
 
     def on_output(self, sim: Simulation, steps: list[Step]) -> None:
         ms = [s.stats["total_ns"] / 1e6 for s in steps]
-        self.recorder.add_output(sim.time, sim.steps, metrics.Views.of(sim.solver), ms)
+        self.writer.add_output(sim.time, sim.steps, metrics.Views.of(sim.solver), ms)
 
 
 class StepHookSink:
@@ -257,12 +257,12 @@ class StepHookSink:
         self.hook(step.stats)
 
 
-def _simulate(solver: Any, recorder: RunFolderWriter, on_step: StepHook | None) -> None:
+def _simulate(solver: Any, writer: RunFolderWriter, on_step: StepHook | None) -> None:
     """Step to the end, measuring and writing at t = 0, each output time and where it stopped."""
-    sinks: list[Any] = [RunFolderSink(recorder)]
+    sinks: list[Any] = [RunFolderSink(writer)]
     if on_step is not None:
         sinks.append(StepHookSink(on_step))
-    Simulation(solver, recorder.case, sinks).run()
+    Simulation(solver, writer.case, sinks).run()
 
 
 def preflight(case: Case, name: str, out_root: str | Path, overwrite: bool) -> str | None:
@@ -308,7 +308,7 @@ def _run_locked(loaded: LoadedCase, solver_name: str, folder: Path, threads: int
                 on_step: StepHook | None, solver_factory: SolverFactory) -> RunOutcome:
     case = loaded.case
     try:
-        recorder = RunFolderWriter(folder, loaded, {"name": solver_name}, threads)
+        writer = RunFolderWriter(folder, loaded, {"name": solver_name}, threads)
     except OSError as exc:
         if exc.errno is None:  # not the file system (e.g. io.UnsupportedOperation)
             raise
@@ -317,10 +317,10 @@ def _run_locked(loaded: LoadedCase, solver_name: str, folder: Path, threads: int
     status, error, solver = "completed", None, None
     try:
         solver = solver_factory(solver_name, case, seed_particles(case), threads=threads)
-        recorder.header["solver"] = _solver_info(solver, solver_name)
-        if recorder.header["solver"]["threads"] is not None:  # what the solver actually uses
-            recorder.header["provenance"]["machine"]["threads"] = recorder.header["solver"]["threads"]
-        _simulate(solver, recorder, on_step)
+        writer.header["solver"] = _solver_info(solver, solver_name)
+        if writer.header["solver"]["threads"] is not None:  # what the solver actually uses
+            writer.header["provenance"]["machine"]["threads"] = writer.header["solver"]["threads"]
+        _simulate(solver, writer, on_step)
     except Terminated:
         status, error = "interrupted", "terminated (SIGTERM)"
     except KeyboardInterrupt:
@@ -335,10 +335,10 @@ def _run_locked(loaded: LoadedCase, solver_name: str, folder: Path, threads: int
                 output.write_text(folder / "error.txt", traceback.format_exc())
     try:
         if status != "completed":
-            recorder.flush_steps()  # steps taken since the last output are kept too
-        results = checks_mod.evaluate_checks(case, recorder.metrics_frame(), folder,
+            writer.flush_steps()  # steps taken since the last output are kept too
+        results = checks_mod.evaluate_checks(case, writer.metrics_frame(), folder,
                                              not_measured=_not_measured(solver, solver_name))
-        summary = recorder.write_summary(status, results, error)
+        summary = writer.write_summary(status, results, error)
     except OSError as exc:
         status = "crashed"
         error = error or f"cannot write the run folder: {run_folder_mod.os_reason(exc)}"

@@ -1,13 +1,13 @@
 """The one stepping loop: a solver stepped to the case's end, its states handed to sinks.
 
-    sim = Simulation(solver, case, [recorder, samples])
+    sim = Simulation(solver, case, [run_folder_sink, samples])
     sim.run()                    # or: while not sim.finished: sim.step()
 
 `Simulation` owns what every run shares: when it is finished (the end time,
 within a relative 1e-9 of output_every, or max_steps), which states are
 output states (t = 0, each output time, and the state it stopped at), and
 the check that each step advances time. What is done with the states and
-steps is a sink's business: the run-folder recorder (runner.py), in-memory
+steps is a sink's business: the run-folder sink (runner.RunFolderSink), in-memory
 samples (report/runs.py), the stability watcher (stability.py), step
 timings (`StepTimes`, for the gate's and `flipbench bench`'s timings).
 

@@ -3,7 +3,7 @@
 The pydantic models in this package are the single source of truth for the
 case format; `cases/schema.json` is generated from them (`flipbench schema`)
 and a test fails when the committed copy is stale. Loading YAML, `base:`
-overlays and error reporting live in `cases.py`.
+overlays and error reporting live in `cases.py` and `case_yaml.py`.
 
 - `base`: bounded value types, limits (MAX_OUTPUTS, ...) and `Strict`;
 - `scene`: domain, boundary, obstacles, fluid shapes, physics;
