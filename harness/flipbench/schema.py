@@ -190,11 +190,12 @@ class DensityCorrection(Solve):
     )
     scope: Literal["global", "local"] = Field(
         "global",
-        description="`global` solves on all fluid cells; `local` only on the face-connected "
-        "components of those cells that hold a triggered cell (the global solve restricted to them).",
+        description="`global` solves on all fluid cells; `local` only on those within `margin` cells "
+        "of a triggered cell (q = 0 outside, as in air), and moves only the particles near them.",
     )
-    margin: Annotated[int, Field(strict=True, ge=0, le=64)] = Field(2, description="Not used: the local scope solves whole connected components "
-        "(kept so that older case files load) [cells].")
+    margin: Annotated[int, Field(strict=True, ge=0, le=64)] = Field(2, description="`local` scope: how far the "
+        "solve window reaches beyond the triggered cells, along every axis (a box of 2 margin + 1 cells "
+        "around each) [cells].")
     max_error: Annotated[float, Field(gt=0, le=10, allow_inf_nan=False)] = Field(
         0.5,
         description="Bound c of the per-cell density error clamp(1 - rho/rho0, -c, c) that enters "

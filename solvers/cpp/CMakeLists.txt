@@ -23,6 +23,7 @@ add_library(flipcore STATIC
   src/density_correction.cpp
   src/extrapolate.cpp
   src/gravity.cpp
+  src/local_scope.cpp
   src/poisson.cpp
   src/resample.cpp
   src/pressure.cpp

@@ -12,37 +12,6 @@
 namespace flipcore {
 namespace {
 
-// Local scope: keeps the face-connected components of the solve set that hold a
-// triggered cell. Cells outside the set act as air (q = 0) and solids are Neumann,
-// so components do not couple: on each kept one the solve gives the global q.
-// Flood fill marking kept cells 2 in `solve`; the stack is kept between steps
-// (every cell is pushed at most once), so a step allocates nothing.
-void keep_triggered_components(const Dims& d, std::vector<std::uint8_t>& solve,
-                               const std::vector<std::uint8_t>& triggered) {
-  static thread_local std::vector<std::size_t> stack;
-  stack.clear();
-  stack.reserve(solve.size());
-  const auto visit = [&](std::size_t c) {
-    if (solve[c] == 1) {
-      solve[c] = 2;
-      stack.push_back(c);
-    }
-  };
-  for (std::size_t c = 0; c < solve.size(); ++c)
-    if (triggered[c]) visit(c);
-  while (!stack.empty()) {
-    const std::size_t c = stack.back();
-    stack.pop_back();
-    const int coord[3] = {int(c % d.nx), int((c / d.nx) % d.ny), int(c / (std::size_t(d.nx) * d.ny))};
-    for (int a = 0; a < 3; ++a) {
-      const std::size_t st = std::size_t(d.stride(a));
-      if (coord[a] > 0) visit(c - st);
-      if (coord[a] + 1 < d.extent(a)) visit(c + st);
-    }
-  }
-  for (std::uint8_t& cell : solve) cell = cell == 2;
-}
-
 // An under-dense cell touching air is left out in two_sided mode (Kugelstadt et
 // al.): its particles are not pulled in towards the liquid, so a free surface is
 // not sucked together; it then acts as air (q = 0).
@@ -61,7 +30,7 @@ bool under_dense_surface_cell(const State& s, int i, int j, int k) {
 
 // Marks the solve cells and returns how many there are (before any pinning):
 // FLUID cells, less (two_sided) the under-dense ones that touch air; `local`
-// keeps only the components of those that hold a triggered cell.
+// keeps only those near a triggered cell (local_scope.cpp).
 long select_solve_cells(State& s) {
   std::vector<std::uint8_t>& solve = s.dc->solve_cell.data;
   const DensityCorrectionSettings& dc = s.config.density_correction;
@@ -75,7 +44,7 @@ long select_solve_cells(State& s) {
         if (in && two_sided) in = !under_dense_surface_cell(s, i, j, k);
         solve[c] = in;
       }
-  if (dc.scope == DensityScope::local) keep_triggered_components(d, solve, s.dc->triggered.data);
+  if (dc.scope == DensityScope::local) restrict_to_local_window(s);
   return long(std::count(solve.begin(), solve.end(), std::uint8_t{1}));
 }
 
@@ -106,14 +75,16 @@ void assemble_density_system(State& s, PoissonWorkspace& ws) {
   ws.finalize(s.threads);
 }
 
-// Moves every particle by -interp(grad q); returns the largest move [m] before
-// the particles are kept inside.
-double displace_particles(State& s) {
+// Moves every particle (or those of `only`) by -interp(grad q); returns the
+// largest move [m] before the particles are kept inside.
+double displace_particles(State& s, const std::vector<std::uint32_t>* only) {
   Particles& p = s.particles;
   const FaceFields& g = s.dc->displacement;
   std::vector<float>& moved_by = s.dc->move_length;
-  moved_by.resize(p.count);
-  parallel_for(p.count, s.threads, [&](std::size_t q) {
+  const std::size_t count = only ? only->size() : p.count;
+  moved_by.resize(count);
+  parallel_for(count, s.threads, [&](std::size_t n) {
+    const std::size_t q = only ? (*only)[n] : n;
     float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
     const Stencil st = make_stencil(x, s.inv_h, s.cells);
     float moved[3];
@@ -125,11 +96,11 @@ double displace_particles(State& s) {
       moved[a] = x[a] - dx;
       length2 += double(dx) * dx;
     }
-    moved_by[q] = float(length2);
+    moved_by[n] = float(length2);
     keep_particle_inside(s, moved, nullptr);
     for (int a = 0; a < 3; ++a) p.pos(a)[q] = moved[a];
   });
-  return std::sqrt(parallel_max(p.count, s.threads, [&](std::size_t q) { return double(moved_by[q]); }));
+  return std::sqrt(parallel_max(count, s.threads, [&](std::size_t n) { return double(moved_by[n]); }));
 }
 
 }  // namespace
@@ -156,7 +127,8 @@ void correct_density(State& s) {
   if (result.iterations == 0) return;  // q = 0: nothing moves
   for (Field<float>& f : s.dc->displacement) f.fill(0.0f);
   subtract_cell_gradient(s, ws.x, -1.0, s.dc->displacement);
-  st.dc_max_displacement = displace_particles(s) / s.h;
+  const bool local = dc.scope == DensityScope::local;
+  st.dc_max_displacement = displace_particles(s, local ? &list_window_particles(s) : nullptr) / s.h;
   // The moves are small (mostly under a cell): usually P2G can skip its re-sort.
   s.sort.valid = particles_stay_in_sorted_slabs(s);
   s.grid_velocity_at_particle_valid = false;

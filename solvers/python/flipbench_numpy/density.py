@@ -10,10 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from .advection import keep_inside
 from .grid import CELL_AIR, CELL_FLUID, axis_slice, faces_between
+from .local_scope import local_window
 from .poisson import PoissonSolver, cell_gradient_on_faces
 from .transfer import Sampler
 
@@ -102,17 +102,13 @@ def _touches_air(cell_type, grid) -> np.ndarray:
 def solve_cells(triggered: np.ndarray, cell_type, settings, ratio=None, grid=None) -> np.ndarray:
     """FLUID cells, less (`two_sided`) the under-dense cells that touch air (they act as air, q = 0).
 
-    `local` keeps only the face-connected components of those cells that hold a
-    triggered cell: cells outside the set are q = 0 and solids are Neumann, so
-    components do not couple and each kept one gets the global solve's q.
+    `local` keeps only those within `margin` cells of a triggered cell (local_scope.py).
     """
     cells = cell_type == CELL_FLUID
     if settings.sides == "two_sided" and ratio is not None:
         cells = cells & ~((ratio < 1.0) & _touches_air(cell_type, grid))
     if settings.scope == "local":
-        labels, _ = ndimage.label(cells)  # face connectivity
-        hit = np.unique(labels[triggered & cells])
-        cells = np.isin(labels, hit[hit > 0])
+        cells = local_window(triggered, cells, settings.margin)
     return cells
 
 

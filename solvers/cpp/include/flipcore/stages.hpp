@@ -27,6 +27,11 @@ inline bool exceeds_density_threshold(double ratio, std::int32_t count, double a
 // Marks FLUID cells over the threshold in `triggered`; returns how many.
 long mark_cells_over_threshold(const State& state, Field<std::uint8_t>& triggered);
 void correct_density(State& state);
+// The local scope (local_scope.cpp): keeps the solve cells within `margin`
+// cells (a box) of a triggered one; then lists the particles a solve on them
+// can move (those in the solve cells' bounding box grown by one cell).
+void restrict_to_local_window(State& state);
+const std::vector<std::uint32_t>& list_window_particles(State& state);
 // Re-places the particles of solve cells above resample_above on a jittered
 // sub-lattice of their cell, velocities from the grid; returns how many cells.
 long resample_degenerate_cells(State& state);
