@@ -8,10 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from flipbench.cases import CaseError, load_case
-from flipbench.report import lockstep, thesis_map
+from flipbench.report import lockstep, thesis_map, threshold_diagnosis
 from flipbench.report.plan import load_plan
 from flipbench.report.runs import Sample, SampledRun
 from flipbench.report.thesis import build_thesis_report
@@ -105,6 +106,27 @@ def test_best_point_is_the_fastest_within_the_density_limit():
     assert thesis_map.best_point(rows[:1] + rows[3:], plan) is None
 
 
+def test_best_p99_point_is_the_fastest_whose_tail_stays_near_always():
+    plan = load_plan("thesis").plan.threshold_map
+    rows = [{"point": "always", "alpha": math.nan, "speedup_pct": 0.0, "rho_p99_after_settle": 1.10},
+            {"point": "a1", "alpha": 1.0, "speedup_pct": 5.0, "rho_p99_after_settle": 1.10},
+            {"point": "a1.5", "alpha": 1.5, "speedup_pct": 15.0, "rho_p99_after_settle": 1.10 + plan.p99_margin},
+            {"point": "a2", "alpha": 2.0, "speedup_pct": 30.0, "rho_p99_after_settle": 1.2}]
+    assert thesis_map.best_point_p99(rows, plan)["point"] == "a1.5"
+    assert thesis_map.best_point_p99(rows[:1] + rows[3:], plan) is None
+
+
+def test_max_cells_are_classed_and_a_resting_fill_reads_its_sampling_noise():
+    fluid = np.ones((10, 10, 10), dtype=bool)
+    fluid[:, 8:, :] = False  # air above y = 8
+    assert threshold_diagnosis._cell_class(fluid, (5, 1, 5)) == "wall"  # the row above the floor
+    assert threshold_diagnosis._cell_class(fluid, (5, 7, 5)) == "surface"
+    assert threshold_diagnosis._cell_class(fluid, (5, 4, 5)) == "interior"
+    top, p99, cells = threshold_diagnosis.rest_noise(CASES / "small_blob", [])
+    assert cells == 48 * 13 * 4  # the lower 40 % of 32 rows: 12.8, so 13 rows hold particles
+    assert 1.0 < p99 < top < 1.2  # a jittered lattice at rest: not uniform, not compressed
+
+
 class CountingFactory:
     def __init__(self):
         self.built = []
@@ -176,8 +198,12 @@ def test_thesis_report_maps_every_alpha_beta_against_always_and_off(tiny_thesis)
     # each point really ran with its alpha and beta
     assert ("adaptive", 1.5, 1.0, "global") in factory.built
     assert (out / "threshold_map.png").stat().st_size > 0
-    assert "the largest speed-up with max rho/rho0 <= 1.1" in (out / "report.md").read_text() or \
-        "no point keeps max rho/rho0 <= 1.1" in (out / "report.md").read_text()
+    text = (out / "report.md").read_text()
+    assert "the largest speed-up with max rho/rho0 <= 1.1" in text or "no point keeps max rho/rho0 <= 1.1" in text
+    if "no point keeps max rho/rho0 <= 1.1" in text:  # then the report says where the max sat
+        assert "in a separate always run" in text and "seeded at rest" in text
+    assert "stays within 0.02 of always's" in text or "no point keeps p99" in text
+    assert (frame["rho_p99_after_settle"] <= frame["rho_max_after_settle"] + 1e-12).all()
 
 
 def test_thesis_report_compares_scopes_and_records_provenance(tiny_thesis):
@@ -186,6 +212,8 @@ def test_thesis_report_compares_scopes_and_records_provenance(tiny_thesis):
     assert list(blob.index) == ["off", "global", "local"]
     assert blob.loc["off", "dc_ms_per_sim_s"] == 0.0 and blob.loc["global", "dc_ms_per_sim_s"] > 0
     assert ("adaptive", 1.2, 0.0, "local") in factory.built
+    assert blob.loc["local", "solve_cells_mean"] < blob.loc["global", "solve_cells_mean"] / 4
+    assert "% of the fluid cells over alpha at t = 0; local margin 2" in (out / "report.md").read_text()
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["provenance"]["git"]["commit"] and meta["provenance"]["machine"]
     assert meta["plan"]["name"] == "tiny" and not meta["failed_sections"]

@@ -39,6 +39,7 @@ threshold_map:
       variant: "15^3 cells (refine 0.6, ~26k particles), t <= 0.5 s, CFL sub-steps, 1 thread"
       repeats: 3
       threads: 1
+      check_full_resolution: true    # one always run at 25^3 (~5 s): is the coarsened grid the cause?
     - case: ../../cases/dam_break_2d
       label: dam_break_2d
       overrides: ["effects=[gravity, pressure, density_correction]", domain.refine=0.5]

@@ -55,6 +55,8 @@ class MapCase(Strict):
     variant: str = Field("as in the case file", description="What the overrides change, in words.")
     repeats: Annotated[int, Field(ge=1, le=100)] = Field(3, description="Interleaved repeats per point.")
     threads: Annotated[int, Field(ge=1, le=256)] | None = Field(1, description="C++ threads.")
+    check_full_resolution: bool = Field(False, description="Also run `always` without the overrides' "
+                                        "domain.refine, to say whether the coarsened grid changes max rho/rho0.")
 
 
 class ThresholdMap(Strict):
@@ -64,6 +66,9 @@ class ThresholdMap(Strict):
     settle_time: Annotated[float, Field(ge=0)] = Field(
         0.2, description="Best point: the largest speed-up whose max rho/rho0 after this time [s] ...")
     density_limit: Annotated[float, Field(gt=1)] = Field(1.1, description="... stays at or below this.")
+    p99_margin: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.02, description="Second best point: the largest speed-up whose p99 rho/rho0 after settle_time "
+        "stays within this of always's.")
     thesis_point: tuple[float, float] = Field((1.2, 0.0), description="(alpha, beta) marked as the "
                                                                       "thesis's point in the figure.")
 

@@ -23,10 +23,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .. import output, timing
+from .. import metrics, output, timing
 from ..cases import load_case
 from ..solver_api import make_solver
-from . import lockstep, metadata, plots, solvers_compared, thesis_map
+from . import lockstep, metadata, plots, solvers_compared, thesis_map, threshold_diagnosis
 from .document import Report, run_section
 from .plan import LoadedPlan
 from .runs import SolverFactory
@@ -169,7 +169,10 @@ class ThesisReport:
             _, variants = self._variants(case, list(scene.overrides), named)
             self.log(f"report:   threshold map on {scene.label}: {len(variants)} variants x {scene.repeats}")
             runs = lockstep.run_lockstep(variants, scene.solver, scene.threads, scene.repeats, self.factory, self.log)
-            results.append(thesis_map.MapResult(scene, base, runs))
+            self.log(f"report:   where always keeps its max on {scene.label}")
+            diagnosis = threshold_diagnosis.diagnose(case, list(scene.overrides), spec.settle_time, spec.density_limit,
+                                                     scene.solver, scene.check_full_resolution)
+            results.append(thesis_map.MapResult(scene, base, runs, diagnosis))
         self.closing += thesis_map.write_section(self.report, spec, results)
 
     # ----------------------------------------------------------------- small blob
@@ -231,7 +234,11 @@ def _steps_per_frame(runs: lockstep.VariantRuns, frame_s: float) -> float:
 
 def small_blob_rows(report: Report, base, runs: dict[str, lockstep.VariantRuns]) -> list[str]:
     """The small-blob table and figure; returns the closing sentences."""
-    fluid_cells = runs["off"].sampled.samples[0].row.get("fluid_cells", math.nan)
+    first = runs["off"].sampled.samples[0]
+    fluid_cells = first.row.get("fluid_cells", math.nan)
+    alpha = base.case.density_correction.alpha
+    dense = _cells_above(first.histogram, alpha)
+    local_dc = runs["local"].loaded.case.density_correction
     rows = []
     for name, r in runs.items():
         stage = timing.median_interval(r.costs("sim_s", STAGE))
@@ -245,10 +252,13 @@ def small_blob_rows(report: Report, base, runs: dict[str, lockstep.VariantRuns])
                      "time_above_1p1_s": lockstep.time_above(r.sampled, "rho_max", 1.1)})
     ratio = timing.paired_ratio_interval(runs["local"].costs("sim_s", STAGE), runs["global"].costs("sim_s", STAGE))
     report.paragraph(
-        f"{base.case.name}: {fluid_cells:.0f} fluid cells at t = 0; the blob is a small part of them. "
-        "Both scopes run the adaptive threshold; off is the uncorrected flow. The density stage's cost "
-        "is its total time per simulated second (StepStats stage time, 0 in steps where it did not run), "
-        "median over interleaved repeats.")
+        f"{base.case.name}: at t = 0, {dense} of the {fluid_cells:.0f} fluid cells "
+        f"({100 * dense / fluid_cells:.1f} %) are above the threshold alpha = {alpha:g}: the over-dense region "
+        "is a small part of the fluid. Both scopes run the adaptive threshold; off is the uncorrected flow. "
+        f"The local scope solves on the triggered cells grown by margin = {local_dc.margin} cells along every "
+        "axis, with q = 0 outside (as in air), and moves only the particles near that window "
+        "(docs/method.md, stage 2). The density stage's cost is its total time per simulated second "
+        "(StepStats stage time, 0 in steps where it did not run), median over interleaved repeats.")
     report.table("small_blob", "Small blob: density stage cost and accuracy by scope", rows,
                  "dc_ms_per_sim_s: density_correction stage ms per simulated second; solve_cells_mean: "
                  "mean solve cells over the steps in which the correction ran; rho: max over the samples.")
@@ -256,11 +266,21 @@ def small_blob_rows(report: Report, base, runs: dict[str, lockstep.VariantRuns])
                   "stage's ms per step, per scope (first repeat).")
     by_scope = {row["scope"]: row for row in rows}
     g, loc = by_scope["global"], by_scope["local"]
-    return [(f"Small blob ({base.case.name}): the local scope's density stage costs "
-            f"{ratio.median:.2f}x the global one's (95 % interval {ratio.low:.2f} to {ratio.high:.2f}, "
-            f"{ratio.n} paired repeats; {loc['dc_ms_per_sim_s']:.1f} vs "
-            f"{g['dc_ms_per_sim_s']:.1f} ms per simulated second); max rho/rho0 local {loc['rho_max']:.3f} "
-            f"vs global {g['rho_max']:.3f} (difference {loc['rho_max'] - g['rho_max']:+.3f}).")]
+    return [(f"Small blob ({base.case.name}, {100 * dense / fluid_cells:.1f} % of the fluid cells over alpha at "
+             f"t = 0; local margin {local_dc.margin}): the local scope's density stage costs "
+             f"{ratio.median:.2f}x the global one's ({100 * ratio.coverage:.0f} % interval {ratio.low:.2f} to "
+             f"{ratio.high:.2f}, {ratio.n} paired repeats; {loc['dc_ms_per_sim_s']:.1f} vs "
+             f"{g['dc_ms_per_sim_s']:.1f} ms per simulated second, with {loc['solve_cells_mean']:.0f} vs "
+             f"{g['solve_cells_mean']:.0f} solve cells per corrected step and the correction in "
+             f"{100 * loc['dc_share']:.0f} vs {100 * g['dc_share']:.0f} % of steps); max rho/rho0 local "
+             f"{loc['rho_max']:.3f} vs global {g['rho_max']:.3f} (difference {loc['rho_max'] - g['rho_max']:+.3f}), "
+             f"p99 {loc['rho_p99_max']:.3f} vs {g['rho_p99_max']:.3f}.")]
+
+
+def _cells_above(histogram, limit: float) -> int:
+    """Cells in the HISTOGRAM_EDGES bins that lie wholly above `limit` (`limit` on an edge: exact)."""
+    edges = metrics.HISTOGRAM_EDGES
+    return int(np.asarray(histogram)[edges[:-1] >= limit - 1e-12].sum())
 
 
 def _mean_solve_cells(record) -> float:

@@ -23,6 +23,7 @@ from . import lockstep, plots
 from .document import Report
 from .plan import MapCase, ThresholdMap
 from .threshold import THESIS_SPEEDUP
+from .threshold_diagnosis import MaxDiagnosis
 
 
 def point_name(alpha: float, beta: float) -> str:
@@ -34,6 +35,7 @@ class MapResult:
     scene: MapCase
     base: LoadedCase
     runs: dict[str, lockstep.VariantRuns]
+    diagnosis: MaxDiagnosis | None = None  # where `always` keeps its max (threshold_diagnosis.py)
 
 
 def front_error(loaded: LoadedCase, record) -> float:
@@ -64,6 +66,7 @@ def point_rows(result: MapResult, spec: ThresholdMap) -> list[dict]:
             "rho_max": lockstep.max_after(sampled, "rho_max"),
             "rho_p99_max": lockstep.max_after(sampled, "rho_p99"),
             "rho_max_after_settle": lockstep.max_after(sampled, "rho_max", spec.settle_time),
+            "rho_p99_after_settle": lockstep.max_after(sampled, "rho_p99", spec.settle_time),
             "time_above_limit_s": lockstep.time_above(sampled, "rho_max", spec.density_limit),
             "volume_drift_abs_max": lockstep.max_after(sampled, "volume_drift", absolute=True),
             "front_rms": front_error(loaded, sampled),
@@ -74,6 +77,14 @@ def point_rows(result: MapResult, spec: ThresholdMap) -> list[dict]:
 def best_point(rows: list[dict], spec: ThresholdMap) -> dict | None:
     """The adaptive point with the largest speed-up whose max rho/rho0 after settle_time is within the limit."""
     ok = [r for r in rows if math.isfinite(r["alpha"]) and r["rho_max_after_settle"] <= spec.density_limit]
+    return max(ok, key=lambda r: r["speedup_pct"]) if ok else None
+
+
+def best_point_p99(rows: list[dict], spec: ThresholdMap) -> dict | None:
+    """The adaptive point with the largest speed-up whose p99 rho/rho0 after settle_time stays within
+    p99_margin of always's."""
+    always = next(r for r in rows if r["point"] == "always")["rho_p99_after_settle"]
+    ok = [r for r in rows if math.isfinite(r["alpha"]) and r["rho_p99_after_settle"] <= always + spec.p99_margin]
     return max(ok, key=lambda r: r["speedup_pct"]) if ok else None
 
 
@@ -137,13 +148,44 @@ def _statement(result: MapResult, rows: list[dict], spec: ThresholdMap) -> str:
                  f"t = {spec.settle_time:g} s), because the gain is bounded by the stage's cost")
     best = best_point(rows, spec)
     if best is None:
-        pick = f"no point keeps max rho/rho0 <= {spec.density_limit:g} after t = {spec.settle_time:g} s"
+        always = next(r for r in rows if r["point"] == "always")
+        pick = (f"no point keeps max rho/rho0 <= {spec.density_limit:g} after t = {spec.settle_time:g} s, "
+                f"not even always ({always['rho_max_after_settle']:.2f})" + _why(result.diagnosis, spec))
     else:
         pick = (f"the largest speed-up with max rho/rho0 <= {spec.density_limit:g} after t = {spec.settle_time:g} s "
                 f"is alpha = {best['alpha']:g}, beta = {best['beta']:g}: {best['speedup_pct']:+.1f} % "
                 f"({best['ci_low_pct']:+.1f} to {best['ci_high_pct']:+.1f} %, correction in "
                 f"{100 * best['dc_share']:.0f} % of steps)")
-    return f"{label}: {where}; {pick}; {bound}."
+    tail = best_point_p99(rows, spec)
+    always_p99 = next(r for r in rows if r["point"] == "always")["rho_p99_after_settle"]
+    if tail is None:
+        tail_pick = (f"no point keeps p99 rho/rho0 after t = {spec.settle_time:g} s within {spec.p99_margin:g} "
+                     f"of always's ({always_p99:.3f})")
+    else:
+        tail_pick = (f"the largest speed-up whose p99 rho/rho0 after t = {spec.settle_time:g} s stays within "
+                     f"{spec.p99_margin:g} of always's ({always_p99:.3f}) is alpha = {tail['alpha']:g}, beta = "
+                     f"{tail['beta']:g}: {tail['speedup_pct']:+.1f} % ({tail['ci_low_pct']:+.1f} to "
+                     f"{tail['ci_high_pct']:+.1f} %), p99 {tail['rho_p99_after_settle']:.3f}, max "
+                     f"{tail['rho_max_after_settle']:.2f}, correction in {100 * tail['dc_share']:.0f} % of steps")
+    return f"{label}: {where}; {pick}; {tail_pick}; {bound}."
+
+
+def _why(d: MaxDiagnosis | None, spec: ThresholdMap) -> str:
+    """What the diagnosis run found about the max (empty without one)."""
+    if d is None or d.samples == 0:
+        return ""
+    text = (f": in a separate always run, sampled as the map samples, the max sat in an interior cell at "
+            f"{d.where.get('interior', 0)}, within one cell of a wall at {d.where.get('wall', 0)} and at the free "
+            f"surface at {d.where.get('surface', 0)} of the {d.samples} outputs after t = {spec.settle_time:g} s, "
+            f"and at most {100 * d.share_above_max:.1f} % of the fluid cells were above {spec.density_limit:g} "
+            f"at one output")
+    if d.full_max is not None:
+        text += (f"; at the case's own resolution the same run reads max {d.full_max:.2f} after "
+                 f"t = {spec.settle_time:g} s ({100 * d.full_share:.1f} % of cells above), so the coarsened grid "
+                 + ("is not the cause" if d.full_max > spec.density_limit else "is the cause"))
+    text += (f"; the scene's particles seeded at rest (a jittered lattice, {d.rest_cells} fluid cells) already "
+             f"read max {d.rest_max:.3f}, p99 {d.rest_p99:.3f}")
+    return text
 
 
 def map_figure(results: list[MapResult], rows: list[dict], spec: ThresholdMap):
