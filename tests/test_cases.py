@@ -98,6 +98,13 @@ def test_bad_override_is_reported_like_a_bad_file():
     assert str(issue) == "--set #1 'transfer.schem=pic':1:1: transfer.schem: unknown key (did you mean 'scheme'?)"
 
 
+def test_a_section_that_is_not_a_mapping_names_no_model_class():
+    with pytest.raises(CaseError) as info:
+        load_case(ROOT / "cases" / "dam_break_2d", ["transfer=5"])
+    (issue,) = info.value.issues
+    assert str(issue) == "--set #1 'transfer=5':1:10: transfer: Input should be a valid dictionary (got 5)"
+
+
 def test_off_is_a_mode_not_a_boolean():
     assert load_case(ROOT / "cases" / "dam_break_2d").case.density_correction.mode == "off"
 

@@ -13,9 +13,9 @@ from .case_yaml import CaseIssue, FieldPath, Mark, mark_for
 from .schema import MAX_VISCOSITY_SUBSTEPS, Case, estimated_particles
 
 
-def _model_at(path: FieldPath) -> type[BaseModel] | None:
-    """The pydantic model that owns the mapping at `path`, for key suggestions."""
-    model: Any = Case
+def _model_at(root: type[BaseModel], path: FieldPath) -> type[BaseModel] | None:
+    """The pydantic model under `root` that owns the mapping at `path`, for key suggestions."""
+    model: Any = root
     for part in path:
         if isinstance(part, int) or model is None:
             continue
@@ -45,27 +45,32 @@ def _literal_choices(error: dict) -> list[str]:
     return [v for v in expected.replace("'", "").replace(" or ", ", ").split(", ") if v]
 
 
-def issue_from_pydantic(error: dict, marks: dict[FieldPath, Mark]) -> CaseIssue:
+def issue_from_pydantic(error: Any, marks: dict[FieldPath, Mark], model: type[BaseModel] = Case,
+                        at: FieldPath = ()) -> CaseIssue:
+    """One pydantic error of `model` (a case, or a plan validated at path `at` of its file) as a
+    CaseIssue at the key's or value's YAML position, with the allowed keys or values."""
     loc = tuple("schema" if p == "schema_" else p for p in error["loc"])
     # pydantic appends the tag of the failing union member / list item type; drop non-path parts.
-    path = tuple(p for p in loc if isinstance(p, int) or not str(p).startswith(("function-", "tuple[", "list[")))
+    local = tuple(p for p in loc if isinstance(p, int) or not str(p).startswith(("function-", "tuple[", "list[")))
     kind = error["type"]
-    if path and path[-1] == "[key]":  # a mapping with a fixed set of keys (checks.references)
-        path = path[:-1]
+    if local and local[-1] == "[key]":  # a mapping with a fixed set of keys (checks.references)
+        path = at + local[:-1]
         allowed = _literal_choices(error)
         close = difflib.get_close_matches(str(path[-1]), allowed, n=1)
         hint = f"did you mean '{close[0]}'?" if close else f"allowed: {', '.join(allowed)}"
         return CaseIssue(mark_for(marks, path, key=True), path, f"unknown key ({hint})")
+    path = at + local
     if kind == "extra_forbidden":
-        parent, key = path[:-1], path[-1]
-        model = _model_at(parent)
-        allowed = _keys_of(model) if model else []
-        close = difflib.get_close_matches(str(key), allowed, n=1)
+        owner = _model_at(model, local[:-1])
+        allowed = _keys_of(owner) if owner else []
+        close = difflib.get_close_matches(str(local[-1]), allowed, n=1)
         hint = f"did you mean '{close[0]}'?" if close else f"allowed: {', '.join(allowed)}"
         return CaseIssue(mark_for(marks, path, key=True), path, f"unknown key ({hint})")
     if kind == "missing":
         return CaseIssue(mark_for(marks, path[:-1]), path, "required key is missing")
-    message = error["msg"].removeprefix("Value error, ")
+    # model_type: pydantic names the model class, which the file does not know.
+    message = "Input should be a valid dictionary" if kind == "model_type" \
+        else error["msg"].removeprefix("Value error, ")
     if kind.endswith("_type") and not isinstance(error.get("input"), (dict, list)):
         got = repr(error.get("input"))
         message += f" (got {got if len(got) <= 40 else got[:37] + '...'})"

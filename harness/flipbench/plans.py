@@ -14,7 +14,6 @@ part of a file (a sweep's axis value) with the same positions.
 
 from __future__ import annotations
 
-import difflib
 import os
 from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar
@@ -22,6 +21,7 @@ from typing import Annotated, Any, Literal, TypeVar
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import paths
+from .case_validation import issue_from_pydantic
 from .case_yaml import CaseError, CaseIssue, FieldPath, Mark, mark_for, parse_yaml
 from .cases import read_case_bytes
 from .vocabulary import SOLVER_NAMES
@@ -119,43 +119,6 @@ def validate_model(model: type[Model], data: Any, marks: dict, at: FieldPath = (
         return model.model_validate(data)
     except ValidationError as exc:
         raise CaseError([issue_from_pydantic(e, marks, model, at) for e in exc.errors()]) from None
-
-
-def issue_from_pydantic(error: Any, marks: dict, model: type[BaseModel], at: FieldPath = ()) -> CaseIssue:
-    """One pydantic error of `model` (validated at path `at`) as a CaseIssue at the key's or value's position."""
-    path = tuple("schema" if p == "schema_" else p for p in error["loc"])
-    path = tuple(p for p in path if isinstance(p, int) or not str(p).startswith(("function-", "tuple[", "list[")))
-    if error["type"] == "extra_forbidden":
-        allowed = keys_at(model, path[:-1])
-        close = difflib.get_close_matches(str(path[-1]), allowed, n=1)
-        hint = f"did you mean '{close[0]}'?" if close else f"allowed: {', '.join(allowed)}"
-        return CaseIssue(mark_for(marks, at + path, key=True), at + path, f"unknown key ({hint})")
-    if error["type"] == "missing":
-        return CaseIssue(mark_for(marks, at + path[:-1]), at + path, "required key is missing")
-    if error["type"] == "model_type":  # pydantic names the model class here; the file knows no classes
-        return CaseIssue(mark_for(marks, at + path), at + path, "Input should be a valid dictionary")
-    return CaseIssue(mark_for(marks, at + path), at + path, error["msg"].removeprefix("Value error, "))
-
-
-def keys_at(model: type[BaseModel], path: tuple) -> list[str]:
-    """The keys allowed in the mapping at `path` of `model` (for 'did you mean')."""
-    current: type[BaseModel] | None = model
-    for part in path:
-        if isinstance(part, int) or current is None:
-            continue
-        info = current.model_fields.get(part)
-        current = _model_in(info.annotation) if info else None
-    return [i.alias or n for n, i in current.model_fields.items()] if current else []
-
-
-def _model_in(annotation: Any) -> type[BaseModel] | None:
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
-    for arg in getattr(annotation, "__args__", ()) or ():
-        found = _model_in(arg)
-        if found is not None:
-            return found
-    return None
 
 
 def _missing_cases(cases: list[tuple[tuple, Path]], marks: dict) -> list[CaseIssue]:
