@@ -38,21 +38,23 @@ Overrides = list[Annotated[str, Field(pattern=r"^[^=]+=.*$")]]
 Solver = Literal[SOLVER_NAMES]  # type: ignore[valid-type] - the registry's solvers (peers aside)
 
 
-class Strict(BaseModel):
+class PlanModel(BaseModel):
+    """Base of every plan section: unknown keys are errors, and a loaded plan is not changed."""
+
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
 
 # --------------------------------------------------------------------------- the gate
 
 
-class GateEntry(Strict):
+class GateEntry(PlanModel):
     name: Name = Field(description="Names the entry's runs OUT/<name>/<solver>/ and its baseline file.")
     case: str = Field(description="case.yaml, relative to the repository root.")
     set: Overrides = Field(default_factory=list, description="--set overrides of this entry, in order.")
     stress: bool = Field(False, description="A stress case: its stability violations are gated too.")
 
 
-class GateTiming(Strict):
+class GateTiming(PlanModel):
     name: Name = Field(description="The ratio's name in timing.json.")
     case: str = Field(description="case.yaml, relative to the repository root.")
     set: Overrides = Field(default_factory=list, description="Overrides of both variants.")
@@ -62,7 +64,7 @@ class GateTiming(Strict):
     warmup: Annotated[int, Field(ge=0, le=1000)] = Field(3, description="Steps left out of the medians.")
 
 
-class GatePlan(Strict):
+class GatePlan(PlanModel):
     plan: Literal["gate"] = Field(description="The plan kind.")
     schema_: Literal[1] = Field(alias="schema", description="Plan file version.")
     threads: Annotated[int, Field(ge=1, le=256)] = Field(
@@ -74,7 +76,7 @@ class GatePlan(Strict):
 # --------------------------------------------------------------------------- the validation tier
 
 
-class TierRun(Strict):
+class TierRun(PlanModel):
     case: Name = Field(description="Case folder name under cases/.")
     variant: Label = Field(description="Label in the test id and the run folder.")
     set: Overrides = Field(default_factory=list, description="--set overrides (after `common`).")
@@ -85,7 +87,7 @@ class TierRun(Strict):
     why: str = Field("", description="The measured reason for `exceeds`.")
 
 
-class ValidationPlan(Strict):
+class ValidationPlan(PlanModel):
     plan: Literal["validation"] = Field(description="The plan kind.")
     schema_: Literal[1] = Field(alias="schema", description="Plan file version.")
     common: Overrides = Field(default_factory=list, description="Overrides of every run.")
@@ -161,7 +163,7 @@ def load_validation_plan(path: str | os.PathLike = VALIDATION_PLAN) -> Validatio
 # --------------------------------------------------------------------------- report profiles
 
 
-class ProfileRun(Strict):
+class ProfileRun(PlanModel):
     """One run of a profile section: a case (folder under cases/) on a solver, a variant of it."""
 
     case: Name = Field(description="Case folder name under cases/.")
@@ -177,7 +179,7 @@ class ProfileRun(Strict):
         default_factory=list, description="domain.refine of each grid (convergence).")
 
 
-class ProfileSections(Strict):
+class ProfileSections(PlanModel):
     threshold: list[ProfileRun] = Field(default_factory=list, description="Threshold modes, interleaved.")
     stages: list[ProfileRun] = Field(default_factory=list, description="Per-stage timings.")
     accuracy_vs_cost: str = Field(description="Sweep file, relative to the repository root.")
@@ -187,7 +189,7 @@ class ProfileSections(Strict):
     convergence: list[ProfileRun] = Field(default_factory=list, description="Grid-convergence studies.")
 
 
-class ProfilePlan(Strict):
+class ProfilePlan(PlanModel):
     plan: Literal["profile"] = Field(description="The plan kind.")
     schema_: Literal[1] = Field(alias="schema", description="Plan file version.")
     name: Name = Field(description="The profile's name (reports/<name>/).")

@@ -50,16 +50,18 @@ class SweepError(Exception):
     """A problem in a sweep file; the message is one line naming the file, line and field."""
 
 
-class _Strict(BaseModel):
+class _SweepModel(BaseModel):
+    """Base of the sweep file's sections: unknown keys are errors, no coercion (`threads: '2'`)."""
+
     model_config = ConfigDict(extra="forbid", strict=True)
 
 
-class BundleValue(_Strict):
+class BundleValue(_SweepModel):
     label: str = Field(description="the value's name in tables and plots")
     set: list[Override] = Field(min_length=1, description="the key=value overrides this value stands for")
 
 
-class StudyFile(_Strict):
+class StudyFile(_SweepModel):
     name: str | None = Field(None, description="study name (default: studyN)")
     case: str = Field(description="a case folder or case.yaml, relative to the sweep file")
     solvers: list[SolverName] = Field(["cpp"], min_length=1, description="solvers each point runs on")
@@ -70,7 +72,7 @@ class StudyFile(_Strict):
                                        "values are override bundles)")
 
 
-class SweepFile(_Strict):
+class SweepFile(_SweepModel):
     sweep: Literal[1] = Field(description="the sweep file version")
     name: Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_\-]+$")] | None = Field(
         None, description="names the result folder OUT/<name>/ (default: the file's stem)")

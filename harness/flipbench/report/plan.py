@@ -22,7 +22,7 @@ from pydantic import Field
 
 from .. import paths
 from ..case_yaml import CaseError, CaseIssue, Mark, mark_for
-from ..plans import Name, Solver, Strict, load_yaml_model
+from ..plans import Name, PlanModel, Solver, load_yaml_model
 from ..vocabulary import ANY_SOLVER_NAMES
 
 PLAN_FILE = "plan.yaml"
@@ -30,13 +30,13 @@ REPORTS = paths.project_root() / "reports"
 
 Mode = Literal["off", "always", "adaptive"]
 
-class Frame(Strict):
+class Frame(PlanModel):
     name: Name = Field(description="Label of this frame definition in the tables.")
     description: str = Field(description="What a frame is under these settings, in words.")
     overrides: list[str] = Field(default_factory=list, description="--set overrides that define it.")
 
 
-class Table4(Strict):
+class Table4(PlanModel):
     case: str = Field(description="Case folder, relative to the plan file.")
     solver: Solver = Field("cpp", description="Solver timed.")
     overrides: list[str] = Field(default_factory=list, description="Overrides common to every run.")
@@ -48,7 +48,7 @@ class Table4(Strict):
     frames: list[Frame] = Field(min_length=1, description="Frame definitions, each timed separately.")
 
 
-class MapCase(Strict):
+class MapCase(PlanModel):
     case: str = Field(description="Case folder, relative to the plan file.")
     label: Name = Field(description="Short name in tables and figures.")
     solver: Solver = "cpp"
@@ -60,7 +60,7 @@ class MapCase(Strict):
                                         "domain.refine, to say whether the coarsened grid changes max rho/rho0.")
 
 
-class ThresholdMap(Strict):
+class ThresholdMap(PlanModel):
     alpha: list[Annotated[float, Field(gt=0, le=100)]] = Field(min_length=1, description="alpha values.")
     beta: list[Annotated[float, Field(ge=0, le=100)]] = Field(min_length=1, description="beta values.")
     cases: list[MapCase] = Field(min_length=1, description="Scenes swept.")
@@ -74,7 +74,7 @@ class ThresholdMap(Strict):
                                                                       "thesis's point in the figure.")
 
 
-class SmallBlob(Strict):
+class SmallBlob(PlanModel):
     case: str = Field(description="Case folder, relative to the plan file.")
     solver: Solver = "cpp"
     overrides: list[str] = Field(default_factory=list)
@@ -82,13 +82,13 @@ class SmallBlob(Strict):
     threads: Annotated[int, Field(ge=1, le=256)] | None = 1
 
 
-class ComparedCase(Strict):
+class ComparedCase(PlanModel):
     case: str = Field(description="Case folder, relative to the plan file.")
     label: Name = Field(description="Short name in tables.")
     overrides: list[str] = Field(default_factory=list, description="Overrides of every run (end time...).")
 
 
-class SolversCompared(Strict):
+class SolversCompared(PlanModel):
     cases: list[ComparedCase] = Field(min_length=1, description="Scenes compared.")
     solvers: list[str] = Field(list(ANY_SOLVER_NAMES), min_length=1,
                                description="Registry names; unavailable ones are listed as skipped.")
@@ -99,7 +99,7 @@ class SolversCompared(Strict):
     openfoam: bool = Field(True, description="Also run interFoam on the same grid when installed.")
 
 
-class Plan(Strict):
+class ReportPlan(PlanModel):
     schema_: Literal[1] = Field(alias="schema", description="Plan file version.")
     name: Name = Field(description="The report's name: reports/<name>/.")
     title: str = Field(description="First heading of report.md.")
@@ -113,7 +113,7 @@ class Plan(Strict):
 
 @dataclass(frozen=True)
 class LoadedPlan:
-    plan: Plan
+    plan: ReportPlan
     path: Path  # the plan.yaml
 
     def case_path(self, relative: str) -> str:
@@ -136,14 +136,14 @@ def load_plan(name_or_path: str | os.PathLike) -> LoadedPlan:
     if not path.is_file():
         known = ", ".join(sorted(p.parent.name for p in REPORTS.glob(f"*/{PLAN_FILE}")))
         raise CaseError([CaseIssue(Mark(str(path), 1, 1), (), f"no such report plan (known: {known})")])
-    plan, marks = load_yaml_model(path, Plan, "report plan")
+    plan, marks = load_yaml_model(path, ReportPlan, "report plan")
     issues = _cross_issues(plan, path, marks)
     if issues:
         raise CaseError(issues)
     return LoadedPlan(plan, path)
 
 
-def _cross_issues(plan: Plan, path: Path, marks) -> list[CaseIssue]:
+def _cross_issues(plan: ReportPlan, path: Path, marks) -> list[CaseIssue]:
     """A plan is a profile or has thesis sections, not both; every case folder it names exists."""
     issues = []
     sections = [s for s in ("table4", "threshold_map", "small_blob", "solvers_compared")
