@@ -82,7 +82,7 @@ double displace_particles(State& s, const std::vector<std::uint32_t>* only) {
   const FaceFields& g = s.dc->displacement;
   std::vector<float>& moved_by = s.dc->move_length;
   const std::size_t count = only ? only->size() : p.count;
-  moved_by.resize(count);
+  moved_by.resize(p.count);  // sized once, whatever `only` holds
   parallel_for(count, s.threads, [&](std::size_t n) {
     const std::size_t q = only ? (*only)[n] : n;
     float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};

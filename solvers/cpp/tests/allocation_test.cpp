@@ -49,6 +49,7 @@ struct Variant {
   DensityScope scope;
   int threads;
   int cells = 16;  // per axis; 48 makes the grid loops (extrapolation, dilation) run in parallel too
+  bool into_tank = false;  // the blob falls into a resting layer: the local window grows on impact
 };
 
 class AllocationFree : public ::testing::TestWithParam<Variant> {};
@@ -67,7 +68,12 @@ TEST_P(AllocationFree, StepsAfterTheFirstDoNotAllocate) {
   scene.config.density_correction.solve = {1e-4, 200, Preconditioner::mic0};
   scene.config.pressure = {1e-5, 500, Preconditioner::mic0};
   scene.config.dt_max = 0.005;
-  add_box(scene, {0, 0, 0}, {0.08, 0.08, 0.08}, 3.0);
+  if (v.into_tank) {
+    add_box(scene, {0, 0, 0}, {0.16, 0.04, 0.16});
+    add_box(scene, {0.06, 0.06, 0.06}, {0.10, 0.10, 0.10}, 3.0, {0, 0, 0}, 2);
+  } else {
+    add_box(scene, {0, 0, 0}, {0.08, 0.08, 0.08}, 3.0);
+  }
   Solver solver = scene.solver(v.threads);
   for (int n = 0; n < 5; ++n) solver.step();
   allocations = 0;
@@ -88,7 +94,9 @@ INSTANTIATE_TEST_SUITE_P(
                       Variant{"flip_dc_local_2", Transfer::flip, DensityMode::always, DensityScope::local, 2},
                       Variant{"apic_adaptive_2", Transfer::apic, DensityMode::adaptive, DensityScope::global, 2},
                       Variant{"pic_no_dc_1", Transfer::pic, DensityMode::off, DensityScope::global, 1},
-                      Variant{"large_grid_local_2", Transfer::flip, DensityMode::always, DensityScope::local, 2, 48}),
+                      Variant{"large_grid_local_2", Transfer::flip, DensityMode::always, DensityScope::local, 2, 48},
+                      Variant{"blob_into_tank_local_1", Transfer::flip, DensityMode::adaptive, DensityScope::local, 1,
+                              16, true}),
     [](const ::testing::TestParamInfo<Variant>& info) { return std::string(info.param.name); });
 
 }  // namespace

@@ -32,7 +32,7 @@ void expect_lowers_max_density(DensityScope scope) {
 TEST(DensityCorrection, LowersMaxDensityOfOverpackedBlobGlobal) { expect_lowers_max_density(DensityScope::global); }
 TEST(DensityCorrection, LowersMaxDensityOfOverpackedBlobLocal) { expect_lowers_max_density(DensityScope::local); }
 
-TEST(DensityCorrection, LocalScopeSolvesOnlyTheTriggeredComponent) {
+TEST(DensityCorrection, LocalScopeSolvesOnlyTheWindowAroundTheBlob) {
   testing::Scene s = testing::make_scene(16, 8, 8, 0.1);
   s.config.density_correction_on = true;
   s.config.density_correction.mode = DensityMode::adaptive;
