@@ -10,6 +10,7 @@ add_executable(flipcore_tests
   idp_test.cpp
   local_scope_test.cpp
   pressure_test.cpp
+  stencil_batch_test.cpp
   still_tank_test.cpp
   stress_test.cpp
   threshold_test.cpp
