@@ -49,5 +49,5 @@ threshold_map:
 small_blob:
   case: ../../cases/small_blob
   solver: cpp
-  repeats: 6
+  repeats: 10                          # ~2 s each; the stage ratio is noisy on a loaded machine
   threads: 1
