@@ -38,7 +38,7 @@ add_library(flipcore STATIC
   src/walls.cpp)
 target_include_directories(flipcore PUBLIC include)
 # -ffp-contract=off: no multiply-add is fused where the target has FMA (the
-# AVX2 clones of stencil_batch.hpp, -march options), so every build computes
+# AVX2 clones of dispatch.hpp, -march options), so every build computes
 # the same bits; on plain x86-64 it changes nothing.
 target_compile_options(flipcore PRIVATE -Wall -Wextra -ffp-contract=off)
 set_target_properties(flipcore PROPERTIES POSITION_INDEPENDENT_CODE ON)
