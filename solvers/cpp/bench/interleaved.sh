@@ -15,7 +15,9 @@
 # and prints `flipbench bench --compare` of the pair (ratio new/base). The load
 # average is printed before and after. --quick: 2 repeats of 5 steps after 1 and
 # the dam break at refine 1 (a check that the script works, not a measurement).
-# OMP_WAIT_POLICY defaults to passive, as the harness sets it.
+# OMP_WAIT_POLICY defaults to passive, as the harness sets it. Only committed
+# trees are timed (git archive): uncommitted changes are not in either build.
+# Needs cmake, ninja, a C++17 compiler with OpenMP and python3.
 set -euo pipefail
 
 base=a0b56f1
