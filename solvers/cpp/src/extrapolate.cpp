@@ -1,5 +1,7 @@
 // Stage 6: extend the face velocities two layers into air, so that particles
 // near the surface read defined values (docs/method.md, "extrapolate").
+#include <cstdint>
+#include <cstring>
 #include <vector>
 
 #include "flipcore/stages.hpp"
@@ -16,6 +18,18 @@ struct Update {
   std::size_t face;
   float value;
 };
+
+// Whether any of faces f..f+7 has a valid neighbour along x, y or z (flags
+// are 0 or 1; all 8-byte windows lie inside the array for an inner row).
+inline bool any_valid_neighbour8(const std::uint8_t* v, std::size_t f, std::ptrdiff_t sy, std::ptrdiff_t sz) {
+  std::uint64_t any = 0;
+  for (const std::ptrdiff_t offset : {std::ptrdiff_t(-1), std::ptrdiff_t(1), -sy, sy, -sz, sz}) {
+    std::uint64_t window;
+    std::memcpy(&window, v + std::ptrdiff_t(f) + offset, sizeof window);
+    any |= window;
+  }
+  return any != 0;
+}
 
 void extrapolate_component(State& s, int a) {
   Field<float>& u = s.velocity[a];
@@ -37,16 +51,22 @@ void extrapolate_component(State& s, int a) {
     parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
       std::vector<Update>& found = updates[std::size_t(k)];
       found.clear();
+      const std::uint8_t* v = valid.data.data();
       for (int j = 0; j < d.ny; ++j) {
         const bool inner_row = j > 0 && j + 1 < d.ny && k > 0 && k + 1 < d.nz;
         for (int i = 0; i < d.nx; ++i) {
           const std::size_t f = d.index(i, j, k);
+          // Eight inner faces none of whose neighbours is valid would each be
+          // skipped below (count 0): test their neighbour flags eight at a time.
+          if (inner_row && i > 0 && i + 8 < d.nx && !any_valid_neighbour8(v, f, sy, sz)) {
+            i += 7;
+            continue;
+          }
           if (valid[f] || (flags[f] & kFaceSolid)) continue;
           if (inner_row && i > 0 && i + 1 < d.nx) {
             // All six neighbours exist: count without branches; most air faces
             // have none valid. Adding 0.0 for an invalid one leaves the sum
             // exact (it starts at +0.0, so it is never -0.0).
-            const std::uint8_t* v = valid.data.data();
             const int count = v[f - 1] + v[f + 1] + v[f - sy] + v[f + sy] + v[f - sz] + v[f + sz];
             if (count == 0) continue;
             double sum = 0.0;
