@@ -130,7 +130,7 @@ void correct_density(State& s) {
   const bool local = dc.scope == DensityScope::local;
   st.dc_max_displacement = displace_particles(s, local ? &list_window_particles(s) : nullptr) / s.h;
   // The moves are small (mostly under a cell): usually P2G can skip its re-sort.
-  s.sort.valid = particles_stay_in_sorted_slabs(s);
+  s.sort.valid = (local && window_particles_stay_near_their_cells(s)) || particles_stay_in_sorted_slabs(s);
   s.grid_velocity_at_particle_valid = false;
 }
 

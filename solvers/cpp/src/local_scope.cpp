@@ -119,4 +119,33 @@ const std::vector<std::uint32_t>& list_window_particles(State& s) {
   return list;
 }
 
+bool window_particles_stay_near_their_cells(const State& s) {
+  // Stage 1 sorted every particle into its cell this step; only the window's
+  // particles have moved since. If each of them is still within one cell of
+  // its sorted cell along the two tiled axes, every particle lies within the
+  // sort's slack of its tile (particles_stay_in_sorted_slabs, one cell), and
+  // P2G can scatter without a re-sort. Sufficient, not necessary: false asks
+  // the full check.
+  if (!s.sort.valid) return false;
+  const Box box = grown_bounds(s.cells, s.dc->solve_cell.data, 1);
+  if (box.empty()) return true;
+  const std::array<int, 3>& ax = s.sort.key_axes;
+  const int tiled[2] = {ax[1], ax[2]};
+  const std::size_t n0 = std::size_t(s.cells.extent(ax[0])), n1 = std::size_t(s.cells.extent(ax[1]));
+  int c[3];
+  for (c[ax[2]] = box.lo[ax[2]]; c[ax[2]] < box.hi[ax[2]]; ++c[ax[2]])
+    for (c[ax[1]] = box.lo[ax[1]]; c[ax[1]] < box.hi[ax[1]]; ++c[ax[1]])
+      for (c[ax[0]] = box.lo[ax[0]]; c[ax[0]] < box.hi[ax[0]]; ++c[ax[0]]) {
+        const std::size_t key = std::size_t(c[ax[0]]) + n0 * (std::size_t(c[ax[1]]) + n1 * std::size_t(c[ax[2]]));
+        for (std::uint32_t q = s.sort.bucket_start[key]; q < s.sort.bucket_start[key + 1]; ++q)
+          for (int a : tiled) {
+            const int n = s.cells.extent(a);
+            const float g = s.particles.pos(a)[q] * s.inv_h;  // sort.cpp's cell_coordinate
+            const int now = std::min(g > 0.0f ? static_cast<int>(g) : 0, n - 1);
+            if (now < c[a] - 1 || now > c[a] + 1) return false;
+          }
+      }
+  return true;
+}
+
 }  // namespace flipcore

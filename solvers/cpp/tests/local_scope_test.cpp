@@ -117,5 +117,36 @@ TEST(LocalScope, UnlistedParticlesDoNotMoveAndTheBlobRelaxes) {
   EXPECT_LT(max_after, max_before - 0.3f) << max_before << " -> " << max_after;
 }
 
+// The shortcut that keeps the sort after a local move never says "still
+// sorted" where the full check would not (so P2G sees the same order).
+TEST(LocalScope, SortShortcutImpliesTheFullCheck) {
+  testing::Scene s = testing::make_scene(16, 16, 4, 0.01);
+  s.config.density_correction_on = true;
+  s.config.density_correction.mode = DensityMode::adaptive;
+  s.config.density_correction.scope = DensityScope::local;
+  s.config.density_correction.alpha = 1.2;
+  s.config.dt_max = 0.005;
+  testing::add_box(s, {0.0, 0.0, 0.0}, {0.16, 0.05, 0.04});
+  testing::add_box(s, {0.06, 0.07, 0.0}, {0.10, 0.11, 0.04}, 3.0, {0, 0, 0}, 4);
+  Solver solver = s.solver();
+  long shortcut = 0, corrected = 0;
+  for (int n = 0; n < 25; ++n) {
+    solver.run_stage(Stage::density_estimate);
+    solver.run_stage(Stage::density_correction);
+    const State& st = solver.state();
+    if (st.stats.dc_triggered && st.stats.dc_iterations > 0) {
+      ++corrected;
+      const bool fast = window_particles_stay_near_their_cells(st);
+      shortcut += fast;
+      if (fast) {
+        EXPECT_TRUE(particles_stay_in_sorted_slabs(st)) << n;
+      }
+    }
+    solver.step();
+  }
+  EXPECT_GT(corrected, 5);
+  EXPECT_GT(shortcut, 0);  // the shortcut was taken
+}
+
 }  // namespace
 }  // namespace flipcore

@@ -32,6 +32,9 @@ void correct_density(State& state);
 // can move (those in the solve cells' bounding box grown by one cell).
 void restrict_to_local_window(State& state);
 const std::vector<std::uint32_t>& list_window_particles(State& state);
+// After a local move: true when the moved particles stayed within one cell of
+// their sorted cells (then the sort still holds); false: ask the full check.
+bool window_particles_stay_near_their_cells(const State& state);
 // Re-places the particles of solve cells above resample_above on a jittered
 // sub-lattice of their cell, velocities from the grid; returns how many cells.
 long resample_degenerate_cells(State& state);
