@@ -141,6 +141,31 @@ def test_resting_layer_reads_one_next_to_one_two_and_three_walls(solver, ppc, ob
                                1.0, atol=1e-5)  # float32 positions
 
 
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_lifted_floor_row_still_reads_one_and_is_not_pushed(solver):
+    """The floor row of a resting 8-per-cell layer lifted from d/2 = h/4 to 0.45 h (inside the
+    floor's half cell): the wall mirrors the particles, so the floor cells still read 1 and the
+    correction leaves the row there. The fixed ghost density with the wall weight dropped read
+    1.075-1.09 there, more the farther the row left the wall, so the solve pushed wall rows inward
+    (dam_break_2d: the wall column's depth 0.161 instead of 0.172, residual-height RMS 0.049)."""
+    _, particles = _corner_layer(LATTICES[8], 8, obstacle=False)
+    case = load_case(CASES / "hydrostatic_tank", ["domain.size=[0.06,0.06,0.06]", "domain.cells=[6,6,6]",
+                                                  "fluid=[{box: {min: [0, 0, 0], max: [0.06, 0.03, 0.06]}}]",
+                                                  "physics.gravity=[0,0,0]", *ALWAYS]).case
+    h = case.cell_size
+    x = particles.positions.copy()
+    lifted = np.float32(0.45 * h)
+    x[x[:, 1] < 0.5 * h, 1] = lifted
+    s = make_solver(solver, case, Particles(positions=x, velocities=particles.velocities), threads=1)
+    s.step()
+    np.testing.assert_allclose(np.asarray(s.density)[:, 0, :], 1.0, atol=1e-5)
+    np.testing.assert_allclose(metrics.density_ratio(x.astype(np.float64), case)[:, 0, :], 1.0, atol=1e-5)
+    for _ in range(4):
+        s.step()
+    y = np.asarray(s.positions)[:, 1]
+    assert y[y < 0.5 * h].max() <= lifted + 1e-3 * h
+
+
 def _touches_air(fluid: np.ndarray) -> np.ndarray:
     air = ~fluid
     touching = np.zeros_like(fluid)

@@ -45,11 +45,13 @@ def test_single_particle_splats_trilinear_weights_to_cell_centres():
     np.testing.assert_allclose(ratio, expected, atol=1e-15)
 
 
-def test_weight_beyond_a_wall_is_dropped_and_air_cells_get_no_ghost_density():
-    case = make_case(cells=(2, 2, 1), h=1.0, ppc=1)  # kappa = 0 at one particle per cell
+def test_weight_beyond_a_wall_is_folded_back_and_air_cells_get_no_ghost_density():
+    """A domain wall mirrors the particle: its 0.4 of the x weight beyond the wall is the mirror
+    image's weight on the wall cell (the splat dropped it and added a fixed ghost density before)."""
+    case = make_case(cells=(2, 2, 1), h=1.0, ppc=8)  # kappa = 1/8: a fixed ghost would show
     ratio = metrics.density_ratio(np.array([[0.1, 0.5, 0.5]]), case)
-    assert ratio[0, 0, 0] == pytest.approx(0.6)  # 0.4 of the x weight lay beyond the wall
-    assert ratio.sum() == pytest.approx(0.6)
+    assert ratio[0, 0, 0] == pytest.approx(1.0 / 8)
+    assert ratio.sum() == pytest.approx(1.0 / 8)
 
 
 @pytest.mark.parametrize("per_axis", [2, 3])

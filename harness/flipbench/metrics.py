@@ -117,16 +117,16 @@ def ghost_weight(particles_per_cell: int) -> float:
 
 
 def ghost_density(case: Case, solid: np.ndarray | None = None) -> np.ndarray:
-    """(nx, ny, nz) rho/rho0 that the solids around each cell contribute when counted as fluid at rest.
+    """(nx, ny, nz) rho/rho0 that the obstacles around each cell contribute when counted as fluid at rest.
 
-    Cells beyond the domain walls (one layer, edges and corners included) and
-    obstacle cells are solid; each solid cell at offset (dx, dy, dz) adds
-    k(dx) k(dy) k(dz) with k(0) = 1 - 2 kappa and k(+-1) = kappa.
+    Each obstacle cell at offset (dx, dy, dz) adds k(dx) k(dy) k(dz) with
+    k(0) = 1 - 2 kappa and k(+-1) = kappa. Domain walls add nothing: the splat
+    folds a weight beyond a wall back, the particle's mirror image (method.md stage 1).
     """
     solid = solid_mask(case) if solid is None else solid
     kappa = ghost_weight(case.particles_per_cell)
     kernel = np.array([kappa, 1.0 - 2.0 * kappa, kappa])
-    field = np.pad(solid.astype(np.float64), 1, constant_values=1.0)
+    field = np.pad(solid.astype(np.float64), 1, mode="edge")  # a wall mirrors the obstacles
     for axis in range(3):
         n = field.shape[axis] - 2
         parts = [np.take(field, np.arange(o, o + n), axis=axis) * kernel[o] for o in range(3)]
@@ -158,11 +158,11 @@ def _splat(positions: np.ndarray, case: Case, fold: bool) -> np.ndarray:
 def density_ratio(positions: np.ndarray, case: Case) -> np.ndarray:
     """(nx, ny, nz) rho/rho0 as stage 1 estimates it (method.md).
 
-    Trilinear cell-centre splat / particles_per_cell, weights on nodes beyond
-    the walls dropped; FLUID cells add the ghost density of the solids around
-    them; SOLID cells read 0.
+    Trilinear cell-centre splat / particles_per_cell, a weight on a node beyond
+    a wall folded back onto the wall cell (the particle's mirror image); FLUID
+    cells add the ghost density of the obstacles around them; SOLID cells read 0.
     """
-    ratio = _splat(positions, case, fold=False)
+    ratio = _splat(positions, case, fold=True)
     solid = solid_mask(case)
     fluid = (particle_counts(positions, case) >= 1) & ~solid
     ratio[fluid] += ghost_density(case, solid)[fluid]

@@ -40,17 +40,18 @@ void classify_cells(State& s) {
   s.classified = true;
 }
 
-// The cell-centre weights of one axis with the weight of a node beyond the wall
-// dropped (docs/method.md stage 1): the solid there counts through the ghost density.
+// The cell-centre weights of one axis. A weight on a node beyond a domain wall
+// falls on the clamped node, the wall cell itself: folding it back is the splat of
+// the particle's mirror image in the wall (docs/method.md stage 1), so the wall
+// reads as liquid exactly as far as the particles next to it reach.
 struct DensityAxis {
-  AxisWeight nodes;  // clamped indices as everywhere; the dropped node's weight is 0
+  AxisWeight nodes;  // clamped indices as everywhere
   double lower, upper;
 };
 
 inline DensityAxis density_axis(float x_over_h, int n) {
   const AxisWeight w = axis_weight(x_over_h, 0.5f, n);
-  const float g = x_over_h - 0.5f;
-  return {w, g >= 0.0f ? 1.0 - double(w.f) : 0.0, g < float(n - 1) ? double(w.f) : 0.0};
+  return {w, 1.0 - double(w.f), double(w.f)};
 }
 
 void estimate_density(State& s) {

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -61,9 +62,11 @@ double ghost_weight(int particles_per_cell) {
   return sum / s;
 }
 
-// Every solid cell in the 3x3x3 block around a cell (the layer beyond the walls,
-// edges and corners included, and obstacle cells) adds k(dx) k(dy) k(dz), with
-// k(0) = 1 - 2 kappa and k(+-1) = kappa.
+// Every obstacle cell in the 3x3x3 block around a cell adds k(dx) k(dy) k(dz),
+// with k(0) = 1 - 2 kappa and k(+-1) = kappa. Domain walls add nothing of their
+// own: the density splat mirrors the particles in them (density.cpp), so a block
+// cell beyond a wall is the mirror of the cell inside, an obstacle's ghost
+// lattice mirrored too.
 void compute_ghost_density(State& s) {
   const double kappa = ghost_weight(s.config.particles_per_cell);
   const double k[3] = {kappa, 1.0 - 2.0 * kappa, kappa};
@@ -77,10 +80,9 @@ void compute_ghost_density(State& s) {
           for (int b = -1; b <= 1; ++b)
             for (int a = -1; a <= 1; ++a) {
               const int n[3] = {i + a, j + b, kz + c};
-              bool solid = false;
-              for (int ax = 0; ax < 3; ++ax) solid = solid || n[ax] < 0 || n[ax] >= d.extent(ax);
-              if (!solid) solid = s.obstacle_cell.at(n[0], n[1], n[2]) != 0;
-              if (solid) sum += k[a + 1] * k[b + 1] * k[c + 1];
+              int m[3];
+              for (int ax = 0; ax < 3; ++ax) m[ax] = std::min(std::max(n[ax], 0), d.extent(ax) - 1);
+              if (s.obstacle_cell.at(m[0], m[1], m[2]) != 0) sum += k[a + 1] * k[b + 1] * k[c + 1];
             }
         s.ghost_density.at(i, j, kz) = float(sum);
       }

@@ -113,6 +113,34 @@ TEST(IdpGhostDensity, RestingLayerReadsOneNextToWalls27PerCell) { expect_resting
 TEST(IdpGhostDensity, RestingLayerReadsOneNextToAnObstacle8PerCell) { expect_resting_layer_reads_one(2, true); }
 TEST(IdpGhostDensity, RestingLayerReadsOneNextToAnObstacle27PerCell) { expect_resting_layer_reads_one(3, true); }
 
+// The floor row of a resting 8-per-cell layer lifted from d/2 = h/4 to 0.45 h,
+// still inside the floor's half cell. The wall mirrors the particles, so the
+// floor cells still read 1 and the correction leaves the row where it is. A
+// fixed ghost density with the wall weight dropped read 1.075 there, rising as
+// the row left the wall, so the correction pushed wall rows inward (dam break:
+// the wall column's depth read 0.161 instead of 0.172).
+TEST(IdpWalls, LiftedFloorRowStillReadsOneAndIsNotPushed) {
+  testing::Scene s = correction_scene(6, 0.01);
+  s.config.particles_per_cell = 8;
+  s.config.gravity = {0.0, 0.0, 0.0};
+  const int lo[3] = {0, 0, 0}, hi[3] = {6, 3, 6};
+  add_lattice(s, 2, lo, hi);
+  const float lifted = float(0.45 * s.config.h);
+  for (std::size_t q = 0; q < s.count(); ++q)
+    if (s.positions[3 * q + 1] < 0.5f * s.config.h) s.positions[3 * q + 1] = lifted;
+  Solver solver = s.solver();
+  solver.run_stage(Stage::density_estimate);
+  const State& st = solver.state();
+  for (int k = 0; k < 6; ++k)
+    for (int i = 0; i < 6; ++i) EXPECT_NEAR(st.density[st.cells.index(i, 0, k)], 1.0f, 1e-5f) << i << " " << k;
+  for (int n = 0; n < 5; ++n) solver.step();
+  const Particles& p = solver.state().particles;
+  float highest = 0.0f;
+  for (std::size_t q = 0; q < p.count; ++q)
+    if (p.pos(1)[q] < 0.5f * s.config.h) highest = std::max(highest, p.pos(1)[q]);
+  EXPECT_LE(highest, lifted + 1e-3f * float(s.config.h));
+}
+
 TEST(IdpWalls, ParticlesKeepHalfASpacingFromWallsAndObstacleFaces) {
   testing::Scene s = correction_scene(12, 0.01);
   s.config.particles_per_cell = 8;

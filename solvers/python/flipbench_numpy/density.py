@@ -37,42 +37,32 @@ def ghost_weight(particles_per_cell: int) -> float:
 
 
 def ghost_density(grid, particles_per_cell: int) -> np.ndarray:
-    """rho/rho0 the solids around each cell add when counted as liquid at rest (static).
+    """rho/rho0 the obstacles around each cell add when counted as liquid at rest (static).
 
-    Solid: the layer of cells beyond every wall (edges and corners included)
-    and the obstacle cells; one at offset (dx, dy, dz) adds k(dx) k(dy) k(dz),
-    k(0) = 1 - 2 kappa, k(+-1) = kappa. Separable: one 3-tap sum per axis.
+    An obstacle cell at offset (dx, dy, dz) adds k(dx) k(dy) k(dz), k(0) = 1 -
+    2 kappa, k(+-1) = kappa. Separable: one 3-tap sum per axis. Domain walls add
+    nothing here: the splat mirrors the particles in them (`estimate_density`).
     """
     kappa = ghost_weight(particles_per_cell)
     taps = (kappa, 1.0 - 2.0 * kappa, kappa)
-    field = np.pad(grid.solid_cells.astype(np.float64), 1, constant_values=1.0)
+    field = np.pad(grid.solid_cells.astype(np.float64), 1, mode="edge")  # a wall mirrors the obstacles
     for axis in range(3):
         n = field.shape[axis] - 2
         field = sum(tap * np.take(field, np.arange(o, o + n), axis=axis) for o, tap in enumerate(taps))
     return field
 
 
-def _wall_dropped_weights(stencil, points, grid) -> np.ndarray:
-    """(8, N) cell-centre weights with the weight of a node beyond a wall set to 0."""
-    factors = []
-    for axis, weights in enumerate(stencil.axes):
-        g = points[axis] / grid.h - 0.5
-        keep = np.stack([g >= 0.0, g < grid.cells[axis] - 1])
-        factors.append(weights.weights * keep)
-    wx, wy, wz = factors  # (2, N) each; corners x fastest, as Stencil orders them
-    return (wz[:, None, None, :] * wy[None, :, None, :] * wx[None, None, :, :]).reshape(8, -1)
-
-
 def estimate_density(grid, sampler: Sampler, particles_per_cell: int, ghost: np.ndarray) -> DensityEstimate:
-    """rho_i/rho0 (docs/method.md stage 1): sum_p w_ip / N_max, plus the ghost density of solids.
+    """rho_i/rho0 (docs/method.md stage 1): sum_p w_ip / N_max, plus the ghost density of obstacles.
 
     rho_i = sum_p m_p w_ip / h^3 and rho0 = m_p N_max / h^3, so the mass and
-    h^3 cancel. Weights on nodes beyond a wall are dropped (not folded back);
-    FLUID cells add `ghost`; SOLID cells read 0. N_i counts the particles
-    whose cell is i.
+    h^3 cancel. A weight on a node beyond a domain wall is folded back onto the
+    wall cell (the stencil's clamped node): the splat of the particle's mirror
+    image in the wall. FLUID cells add `ghost`; SOLID cells read 0. N_i counts
+    the particles whose cell is i.
     """
     stencil = sampler.cell()
-    ratio = stencil.scatter_node_values(_wall_dropped_weights(stencil, sampler.points, grid)) / particles_per_cell
+    ratio = stencil.scatter() / particles_per_cell
     counts = np.bincount(grid.flat_cell_of(sampler.points), minlength=ratio.size).reshape(grid.cells, order="F")
     fluid = (counts >= 1) & ~grid.solid_cells
     ratio[fluid] += ghost[fluid]
