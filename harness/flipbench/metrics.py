@@ -134,9 +134,9 @@ def ghost_density(case: Case, solid: np.ndarray | None = None) -> np.ndarray:
     return field
 
 
-def _splat(positions: np.ndarray, case: Case, fold: bool) -> np.ndarray:
+def _splat(positions: np.ndarray, case: Case) -> np.ndarray:
     """(nx, ny, nz) sum_p w_ip / N_max with cell-centre weights; a weight on a node beyond a
-    wall is folded back onto the wall cell (`fold`) or dropped."""
+    wall is folded back onto the wall cell (the particle's mirror image in the wall)."""
     shape = case.cells
     g = _finite_rows(positions) / case.cell_size - 0.5
     base = np.floor(g)
@@ -149,7 +149,7 @@ def _splat(positions: np.ndarray, case: Case, fold: bool) -> np.ndarray:
         for a, offset in enumerate(corner):
             node = base[:, a] + offset
             factor = frac[:, a] if offset else 1.0 - frac[:, a]
-            weight *= factor if fold else np.where((node >= 0) & (node < shape[a]), factor, 0.0)
+            weight *= factor
             index.append(np.clip(node, 0, shape[a] - 1))
         total += np.bincount(_flat(*index, shape), weights=weight, minlength=total.size)
     return total.reshape(shape) / case.particles_per_cell
@@ -162,7 +162,7 @@ def density_ratio(positions: np.ndarray, case: Case) -> np.ndarray:
     a wall folded back onto the wall cell (the particle's mirror image); FLUID
     cells add the ghost density of the obstacles around them; SOLID cells read 0.
     """
-    ratio = _splat(positions, case, fold=True)
+    ratio = _splat(positions, case)
     solid = solid_mask(case)
     fluid = (particle_counts(positions, case) >= 1) & ~solid
     ratio[fluid] += ghost_density(case, solid)[fluid]
@@ -173,11 +173,10 @@ def density_ratio(positions: np.ndarray, case: Case) -> np.ndarray:
 def liquid_fraction(positions: np.ndarray, case: Case) -> np.ndarray:
     """(nx, ny, nz) the particles' own share of each cell, for the volume and the depths.
 
-    The same splat with a weight beyond a wall folded back onto the wall cell, so
-    every particle adds exactly 1/N_max: no ghost density (walls are no liquid),
-    and a film along a wall is not counted twice.
+    The stage-1 splat without the obstacles' ghost density (obstacles are no
+    liquid), so every particle adds exactly 1/N_max.
     """
-    return _splat(positions, case, fold=True)
+    return _splat(positions, case)
 
 
 def fluid_mask(positions: np.ndarray, case: Case, solid: np.ndarray | None = None) -> np.ndarray:
