@@ -9,8 +9,10 @@ resampling, no diagnostics):
 2. two-sided: an under-dense interior cell is filled, an under-dense cell
    touching air is left out of the solve;
 3. walls: a resting lattice reads 1 next to 1, 2 and 3 walls and next to an
-   obstacle at 4, 8 and 27 particles per cell, and every particle stays half a
-   particle spacing from walls and obstacle faces;
+   obstacle at 4, 8 and 27 particles per cell, a wall row lifted inside the
+   wall's half cell still reads 1 and is not pushed (walls mirror the particles;
+   fails on the fixed ghost density of the second version), and every particle
+   stays half a particle spacing from walls and obstacle faces;
 4. resampling: particles stacked on one spot are spread over their cell,
    deterministically, count unchanged, velocities from the grid;
 5. diagnostics: dc_max_displacement, dc_resampled_cells and rho_p01.
