@@ -4,11 +4,15 @@
 // equivalent that runs the real YAML case through the nanobind module.
 //
 //   flipcore_bench [dense_blob|dam_break_3d] [--steps N] [--warmup W] [--threads T] [--refine R]
+//                  [--json FILE] [--warm-pressure]
 //   flipcore_bench triad [--threads T]
 //
 // --json FILE writes the result in the shape of `flipbench bench --json`
 // (median_ms, iqr_ms, std_ms, stages, stage_stats, ...), so that
 // `flipbench bench --compare BASE.json NEW.json` compares two native builds.
+// It also prints the mean pressure CG iterations and a checksum of the final
+// particles (equal checksums: bit-identical steps). --warm-pressure starts each
+// pressure solve from the previous step's pressure (Config::pressure_warm_start).
 //
 // `triad` measures the machine's memory bandwidth as STREAM does (a = b + s c
 // on three float64 arrays, 24 bytes per element, best of 10 passes; 256 MiB
@@ -18,6 +22,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstdint>
 #include <cstring>
 #include <random>
 #include <string>
@@ -27,6 +32,21 @@
 
 #ifdef _OPENMP
 #include <omp.h>
+#endif
+
+// Under `valgrind --tool=callgrind` the counters are zeroed after the warm-up,
+// so the profile holds the timed steps only (a no-op outside valgrind).
+#if __has_include(<valgrind/callgrind.h>)
+#include <valgrind/callgrind.h>
+#define FLIPBENCH_ZERO_PROFILE() CALLGRIND_ZERO_STATS
+#else
+#define FLIPBENCH_ZERO_PROFILE() ((void)0)
+#endif
+
+// The commit the benchmark was configured from (bench/CMakeLists.txt), so that
+// a --json result says which build it timed.
+#ifndef FLIPBENCH_COMMIT
+#define FLIPBENCH_COMMIT "unknown"
 #endif
 
 using namespace flipcore;
@@ -100,6 +120,23 @@ double quantile(std::vector<double> v, double p) {
 
 double median(const std::vector<double>& v) { return quantile(v, 0.5); }
 
+// FNV-1a over the bytes of the particle positions and velocities (in input-id
+// order, so the sort's row order does not enter): equal for two builds whose
+// steps gave bit-identical particles.
+std::uint64_t particle_checksum(const State& state) {
+  const Particles& p = state.particles;
+  std::vector<float> rows(6 * p.count);
+  for (std::size_t q = 0; q < p.count; ++q)
+    for (int a = 0; a < 3; ++a) {
+      rows[6 * p.id[q] + a] = p.pos(a)[q];
+      rows[6 * p.id[q] + 3 + a] = p.vel(a)[q];
+    }
+  std::uint64_t hash = 1469598103934665603ull;
+  const unsigned char* byte = reinterpret_cast<const unsigned char*>(rows.data());
+  for (std::size_t i = 0; i < rows.size() * sizeof(float); ++i) hash = (hash ^ byte[i]) * 1099511628211ull;
+  return hash;
+}
+
 struct Spread {
   double median, iqr, std, min, max;
 };
@@ -124,7 +161,8 @@ bool write_json(const std::string& path, const std::string& scene, std::size_t p
   std::FILE* out = std::fopen(temporary.c_str(), "w");
   if (!out) return false;
   std::fprintf(out, "{\"case\": \"%s\", \"solver\": \"cpp-native\", \"threads\": %d, \"steps\": %zu, "
-               "\"particles\": %zu, \"dc_steps\": %d, ", scene.c_str(), threads, total.size(), particles, dc_runs);
+               "\"particles\": %zu, \"dc_steps\": %d, \"commit\": \"%s\", ", scene.c_str(), threads, total.size(),
+               particles, dc_runs, FLIPBENCH_COMMIT);
   print_spread(out, spread(total));
   const char* separator = "";
   std::fprintf(out, ", \"stages\": {");
@@ -190,6 +228,7 @@ int main(int argc, char** argv) {
   int steps = 50, warmup = 10, threads = 2;
   double refine = 1.0;
   std::string json;
+  bool warm_pressure = false;  // Config::pressure_warm_start
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     const bool has_value = i + 1 < argc;
@@ -198,10 +237,11 @@ int main(int argc, char** argv) {
     else if (arg == "--threads" && has_value) threads = std::atoi(argv[++i]);
     else if (arg == "--refine" && has_value) refine = std::atof(argv[++i]);
     else if (arg == "--json" && has_value) json = argv[++i];
+    else if (arg == "--warm-pressure") warm_pressure = true;
     else if (arg == "dense_blob" || arg == "dam_break_3d" || arg == "triad") scene = arg;
     else {
       std::fprintf(stderr, "usage: flipcore_bench [dense_blob|dam_break_3d|triad] [--steps N] [--warmup W] "
-                           "[--threads T] [--refine R] [--json FILE]\n");
+                           "[--threads T] [--refine R] [--json FILE] [--warm-pressure]\n");
       return 2;
     }
   }
@@ -210,16 +250,22 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (scene == "triad") return run_triad(threads);
-  const Scene s = scene == "dense_blob" ? dense_blob() : dam_break_3d(refine);
+  Scene s = scene == "dense_blob" ? dense_blob() : dam_break_3d(refine);
+  s.config.pressure_warm_start = warm_pressure;
   Solver solver(s.config, s.positions.data(), s.velocities.data(), s.positions.size() / 3, threads);
   for (int n = 0; n < warmup; ++n) solver.step();
+  FLIPBENCH_ZERO_PROFILE();
   std::vector<double> total;
   std::vector<std::vector<double>> stage(kStageCount);
   int dc_runs = 0;
+  long pressure_iterations = 0;
+  double worst_residual = 0.0;
   for (int n = 0; n < steps; ++n) {
     const StepStats& st = solver.step();
     total.push_back(st.total_ns * 1e-6);
     dc_runs += st.dc_triggered;
+    pressure_iterations += st.pressure_iterations;
+    worst_residual = std::max(worst_residual, st.pressure_residual);
     for (int k = 0; k < kStageCount; ++k)
       if (st.stage_ran[k]) stage[k].push_back(st.stage_ns[k] * 1e-6);
   }
@@ -231,6 +277,9 @@ int main(int argc, char** argv) {
               dc_runs);
   for (int k = 0; k < kStageCount; ++k)
     if (!stage[k].empty()) std::printf("  %-20s %8.3f ms\n", stage_name(static_cast<Stage>(k)), median(stage[k]));
+  std::printf("pressure CG: %.2f iterations per step (mean), worst relative residual %.3g\n",
+              double(pressure_iterations) / steps, worst_residual);
+  std::printf("particle checksum %016llx\n", static_cast<unsigned long long>(particle_checksum(solver.state())));
   if (!json.empty() && !write_json(json, scene, s.positions.size() / 3, threads, total, stage, dc_runs)) {
     std::fprintf(stderr, "flipcore_bench: cannot write %s\n", json.c_str());
     return 2;
