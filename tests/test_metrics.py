@@ -54,6 +54,21 @@ def test_weight_beyond_a_wall_is_folded_back_and_air_cells_get_no_ghost_density(
     assert ratio.sum() == pytest.approx(1.0 / 8)
 
 
+def test_without_obstacles_the_density_is_the_liquid_fraction_and_the_volume_misses_only_the_excess():
+    """Walls mirror the particles, so without obstacles stage 1's density and the liquid fraction
+    are one field; it sums to N / N_max, so V = (N / N_max - sum max(f - 1, 0)) h^3: the volume
+    drift is the change of the over-full excess and nothing else (dam_break_2d README)."""
+    case = make_case(cells=(5, 4, 2), h=0.5, ppc=8)
+    rng = np.random.default_rng(3)
+    points = rng.uniform(0.0, 1.0, size=(300, 3)) * np.asarray(case.domain.size)
+    fraction = metrics.liquid_fraction(points, case)
+    np.testing.assert_allclose(metrics.density_ratio(points, case), fraction, atol=1e-12)
+    assert fraction.sum() == pytest.approx(300 / 8)
+    excess = np.maximum(fraction - 1.0, 0.0).sum()
+    assert excess > 0
+    assert metrics.volume(fraction, case) == pytest.approx((300 / 8 - excess) * case.cell_size**3)
+
+
 @pytest.mark.parametrize("per_axis", [2, 3])
 def test_resting_layer_reads_one_next_to_one_two_and_three_walls(per_axis):
     """A lattice layer filling a corner region reads 1 in its cells on a floor, an edge and a corner.
