@@ -12,6 +12,7 @@ option(FLIPBENCH_PYTHON "Build the nanobind module flipbench._core" OFF)
 option(FLIPBENCH_TESTS "Build the GoogleTest tests" ON)
 option(FLIPBENCH_BENCH "Build the native benchmark executable" OFF)
 option(FLIPBENCH_NATIVE "Compile with -march=native (not portable)" OFF)
+option(FLIPBENCH_X86_64_V3 "Compile for x86-64-v3 (AVX2; Haswell and later, not portable)" OFF)
 option(FLIPBENCH_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 
 find_package(OpenMP COMPONENTS CXX)
@@ -23,6 +24,7 @@ add_library(flipcore STATIC
   src/density_correction.cpp
   src/extrapolate.cpp
   src/gravity.cpp
+  src/local_scope.cpp
   src/poisson.cpp
   src/resample.cpp
   src/pressure.cpp
@@ -43,8 +45,13 @@ endif()
 if(OpenMP_CXX_FOUND)
   target_link_libraries(flipcore PUBLIC OpenMP::OpenMP_CXX)
 endif()
+# Either target: -ffp-contract=off keeps FMA from fusing a multiply and an add,
+# so the results are bit-identical to the portable build's (tested with the
+# particle checksum of flipcore_bench).
 if(FLIPBENCH_NATIVE)
-  target_compile_options(flipcore PRIVATE -march=native)
+  target_compile_options(flipcore PRIVATE -march=native -ffp-contract=off)
+elseif(FLIPBENCH_X86_64_V3)
+  target_compile_options(flipcore PRIVATE -march=x86-64-v3 -ffp-contract=off)
 endif()
 if(FLIPBENCH_SANITIZE)
   set(FLIPBENCH_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
@@ -72,7 +79,9 @@ if(FLIPBENCH_PYTHON)
   # The flags the core is compiled with, as build_info() reports them (Release: -O3 -DNDEBUG).
   string(STRIP "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${FLIPBENCH_BUILD_TYPE_UPPER}}" FLIPBENCH_FLAGS_TEXT)
   if(FLIPBENCH_NATIVE)
-    string(APPEND FLIPBENCH_FLAGS_TEXT " -march=native")
+    string(APPEND FLIPBENCH_FLAGS_TEXT " -march=native -ffp-contract=off")
+  elseif(FLIPBENCH_X86_64_V3)
+    string(APPEND FLIPBENCH_FLAGS_TEXT " -march=x86-64-v3 -ffp-contract=off")
   endif()
   if(OpenMP_CXX_FOUND)
     string(APPEND FLIPBENCH_FLAGS_TEXT " ${OpenMP_CXX_FLAGS}")
