@@ -14,7 +14,6 @@ part of a file (a sweep's axis value) with the same positions.
 
 from __future__ import annotations
 
-import difflib
 import os
 from pathlib import Path
 from typing import Annotated, Any, Literal, TypeVar
@@ -22,6 +21,7 @@ from typing import Annotated, Any, Literal, TypeVar
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import paths
+from .case_validation import issue_from_pydantic
 from .case_yaml import CaseError, CaseIssue, FieldPath, Mark, mark_for, parse_yaml
 from .cases import read_case_bytes
 from .vocabulary import SOLVER_NAMES
@@ -38,21 +38,23 @@ Overrides = list[Annotated[str, Field(pattern=r"^[^=]+=.*$")]]
 Solver = Literal[SOLVER_NAMES]  # type: ignore[valid-type] - the registry's solvers (peers aside)
 
 
-class Strict(BaseModel):
+class PlanModel(BaseModel):
+    """Base of every plan section: unknown keys are errors, and a loaded plan is not changed."""
+
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
 
 # --------------------------------------------------------------------------- the gate
 
 
-class GateEntry(Strict):
+class GateEntry(PlanModel):
     name: Name = Field(description="Names the entry's runs OUT/<name>/<solver>/ and its baseline file.")
     case: str = Field(description="case.yaml, relative to the repository root.")
     set: Overrides = Field(default_factory=list, description="--set overrides of this entry, in order.")
     stress: bool = Field(False, description="A stress case: its stability violations are gated too.")
 
 
-class GateTiming(Strict):
+class GateTiming(PlanModel):
     name: Name = Field(description="The ratio's name in timing.json.")
     case: str = Field(description="case.yaml, relative to the repository root.")
     set: Overrides = Field(default_factory=list, description="Overrides of both variants.")
@@ -62,7 +64,7 @@ class GateTiming(Strict):
     warmup: Annotated[int, Field(ge=0, le=1000)] = Field(3, description="Steps left out of the medians.")
 
 
-class GatePlan(Strict):
+class GatePlan(PlanModel):
     plan: Literal["gate"] = Field(description="The plan kind.")
     schema_: Literal[1] = Field(alias="schema", description="Plan file version.")
     threads: Annotated[int, Field(ge=1, le=256)] = Field(
@@ -74,7 +76,7 @@ class GatePlan(Strict):
 # --------------------------------------------------------------------------- the validation tier
 
 
-class TierRun(Strict):
+class TierRun(PlanModel):
     case: Name = Field(description="Case folder name under cases/.")
     variant: Label = Field(description="Label in the test id and the run folder.")
     set: Overrides = Field(default_factory=list, description="--set overrides (after `common`).")
@@ -85,7 +87,7 @@ class TierRun(Strict):
     why: str = Field("", description="The measured reason for `exceeds`.")
 
 
-class ValidationPlan(Strict):
+class ValidationPlan(PlanModel):
     plan: Literal["validation"] = Field(description="The plan kind.")
     schema_: Literal[1] = Field(alias="schema", description="Plan file version.")
     common: Overrides = Field(default_factory=list, description="Overrides of every run.")
@@ -119,43 +121,6 @@ def validate_model(model: type[Model], data: Any, marks: dict, at: FieldPath = (
         return model.model_validate(data)
     except ValidationError as exc:
         raise CaseError([issue_from_pydantic(e, marks, model, at) for e in exc.errors()]) from None
-
-
-def issue_from_pydantic(error: Any, marks: dict, model: type[BaseModel], at: FieldPath = ()) -> CaseIssue:
-    """One pydantic error of `model` (validated at path `at`) as a CaseIssue at the key's or value's position."""
-    path = tuple("schema" if p == "schema_" else p for p in error["loc"])
-    path = tuple(p for p in path if isinstance(p, int) or not str(p).startswith(("function-", "tuple[", "list[")))
-    if error["type"] == "extra_forbidden":
-        allowed = keys_at(model, path[:-1])
-        close = difflib.get_close_matches(str(path[-1]), allowed, n=1)
-        hint = f"did you mean '{close[0]}'?" if close else f"allowed: {', '.join(allowed)}"
-        return CaseIssue(mark_for(marks, at + path, key=True), at + path, f"unknown key ({hint})")
-    if error["type"] == "missing":
-        return CaseIssue(mark_for(marks, at + path[:-1]), at + path, "required key is missing")
-    if error["type"] == "model_type":  # pydantic names the model class here; the file knows no classes
-        return CaseIssue(mark_for(marks, at + path), at + path, "Input should be a valid dictionary")
-    return CaseIssue(mark_for(marks, at + path), at + path, error["msg"].removeprefix("Value error, "))
-
-
-def keys_at(model: type[BaseModel], path: tuple) -> list[str]:
-    """The keys allowed in the mapping at `path` of `model` (for 'did you mean')."""
-    current: type[BaseModel] | None = model
-    for part in path:
-        if isinstance(part, int) or current is None:
-            continue
-        info = current.model_fields.get(part)
-        current = _model_in(info.annotation) if info else None
-    return [i.alias or n for n, i in current.model_fields.items()] if current else []
-
-
-def _model_in(annotation: Any) -> type[BaseModel] | None:
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
-    for arg in getattr(annotation, "__args__", ()) or ():
-        found = _model_in(arg)
-        if found is not None:
-            return found
-    return None
 
 
 def _missing_cases(cases: list[tuple[tuple, Path]], marks: dict) -> list[CaseIssue]:
@@ -198,7 +163,7 @@ def load_validation_plan(path: str | os.PathLike = VALIDATION_PLAN) -> Validatio
 # --------------------------------------------------------------------------- report profiles
 
 
-class ProfileRun(Strict):
+class ProfileRun(PlanModel):
     """One run of a profile section: a case (folder under cases/) on a solver, a variant of it."""
 
     case: Name = Field(description="Case folder name under cases/.")
@@ -214,7 +179,7 @@ class ProfileRun(Strict):
         default_factory=list, description="domain.refine of each grid (convergence).")
 
 
-class ProfileSections(Strict):
+class ProfileSections(PlanModel):
     threshold: list[ProfileRun] = Field(default_factory=list, description="Threshold modes, interleaved.")
     stages: list[ProfileRun] = Field(default_factory=list, description="Per-stage timings.")
     accuracy_vs_cost: str = Field(description="Sweep file, relative to the repository root.")
@@ -224,7 +189,7 @@ class ProfileSections(Strict):
     convergence: list[ProfileRun] = Field(default_factory=list, description="Grid-convergence studies.")
 
 
-class ProfilePlan(Strict):
+class ProfilePlan(PlanModel):
     plan: Literal["profile"] = Field(description="The plan kind.")
     schema_: Literal[1] = Field(alias="schema", description="Plan file version.")
     name: Name = Field(description="The profile's name (reports/<name>/).")
