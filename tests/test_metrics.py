@@ -45,11 +45,28 @@ def test_single_particle_splats_trilinear_weights_to_cell_centres():
     np.testing.assert_allclose(ratio, expected, atol=1e-15)
 
 
-def test_weight_beyond_a_wall_is_dropped_and_air_cells_get_no_ghost_density():
-    case = make_case(cells=(2, 2, 1), h=1.0, ppc=1)  # kappa = 0 at one particle per cell
+def test_weight_beyond_a_wall_is_folded_back_and_air_cells_get_no_ghost_density():
+    """A domain wall mirrors the particle: its 0.4 of the x weight beyond the wall is the mirror
+    image's weight on the wall cell (the splat dropped it and added a fixed ghost density before)."""
+    case = make_case(cells=(2, 2, 1), h=1.0, ppc=8)  # kappa = 1/8: a fixed ghost would show
     ratio = metrics.density_ratio(np.array([[0.1, 0.5, 0.5]]), case)
-    assert ratio[0, 0, 0] == pytest.approx(0.6)  # 0.4 of the x weight lay beyond the wall
-    assert ratio.sum() == pytest.approx(0.6)
+    assert ratio[0, 0, 0] == pytest.approx(1.0 / 8)
+    assert ratio.sum() == pytest.approx(1.0 / 8)
+
+
+def test_without_obstacles_the_density_is_the_liquid_fraction_and_the_volume_misses_only_the_excess():
+    """Walls mirror the particles, so without obstacles stage 1's density and the liquid fraction
+    are one field; it sums to N / N_max, so V = (N / N_max - sum max(f - 1, 0)) h^3: the volume
+    drift is the change of the over-full excess and nothing else (dam_break_2d README)."""
+    case = make_case(cells=(5, 4, 2), h=0.5, ppc=8)
+    rng = np.random.default_rng(3)
+    points = rng.uniform(0.0, 1.0, size=(300, 3)) * np.asarray(case.domain.size)
+    fraction = metrics.liquid_fraction(points, case)
+    np.testing.assert_allclose(metrics.density_ratio(points, case), fraction, atol=1e-12)
+    assert fraction.sum() == pytest.approx(300 / 8)
+    excess = np.maximum(fraction - 1.0, 0.0).sum()
+    assert excess > 0
+    assert metrics.volume(fraction, case) == pytest.approx((300 / 8 - excess) * case.cell_size**3)
 
 
 @pytest.mark.parametrize("per_axis", [2, 3])
