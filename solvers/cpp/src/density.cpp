@@ -43,11 +43,13 @@ void classify_cells(State& s) {
 
 namespace {
 
-// The cell-centre weights of one axis for a batch of particles, with the weight
-// of a node beyond the wall dropped (docs/method.md stage 1): the solid there
-// counts through the ghost density.
+// The cell-centre weights of one axis for a batch of particles. A weight on a
+// node beyond a domain wall falls on the clamped node, the wall cell itself:
+// folding it back is the splat of the particle's mirror image in the wall
+// (docs/method.md stage 1), so the wall reads as liquid exactly as far as the
+// particles next to it reach.
 struct DensityAxisBatch {
-  AxisBatch nodes;  // clamped indices as everywhere; the dropped node's weight is 0
+  AxisBatch nodes;  // clamped indices as everywhere
   alignas(32) double lower[kBatch];
   alignas(32) double upper[kBatch];
 };
@@ -55,9 +57,8 @@ struct DensityAxisBatch {
 inline void density_axis_batch(const float* x, float inv_h, int n, DensityAxisBatch& w) {
   axis_batch(x, inv_h, 0.5f, n, w.nodes);
   for (int q = 0; q < kBatch; ++q) {
-    const float g = x[q] * inv_h - 0.5f;
-    w.lower[q] = g >= 0.0f ? 1.0 - double(w.nodes.f[q]) : 0.0;
-    w.upper[q] = g < float(n - 1) ? double(w.nodes.f[q]) : 0.0;
+    w.lower[q] = 1.0 - double(w.nodes.f[q]);
+    w.upper[q] = double(w.nodes.f[q]);
   }
 }
 
