@@ -69,7 +69,7 @@ def _corrected_density(solver_name: str, scope: str, margin: int):
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_local_window_reproduces_the_global_correction_inside_it_with_fewer_solve_cells(solver):
-    case, start, global_, x_global, rho_global = _corrected_density(solver, "global", 2)
+    case, start, global_, _x_global, rho_global = _corrected_density(solver, "global", 2)
     _, local_start, local, x_local, rho_local = _corrected_density(solver, "local", 2)
     before = metrics.density_ratio(start, case)
     triggered = (before > case.density_correction.alpha) & metrics.fluid_mask(start, case)

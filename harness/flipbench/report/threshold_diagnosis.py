@@ -97,8 +97,9 @@ def rest_noise(case_path, overrides: list[str]) -> tuple[float, float, int]:
         lo[down] = size[down] * (1 - REST_FILL)
     else:
         hi[down] = size[down] * REST_FILL
-    fill = "fluid=[{box: {min: [%s], max: [%s]}}]" % (", ".join(f"{v:.9g}" for v in lo),
-                                                      ", ".join(f"{v:.9g}" for v in hi))
+    low = ", ".join(f"{v:.9g}" for v in lo)
+    high = ", ".join(f"{v:.9g}" for v in hi)
+    fill = f"fluid=[{{box: {{min: [{low}], max: [{high}]}}}}]"
     rest = load_case(case_path, overrides + [fill, "obstacles=[]"]).case
     x = seed_particles(rest).positions
     ratio = metrics.density_ratio(x, rest)
