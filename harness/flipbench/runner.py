@@ -5,7 +5,7 @@
 
 The run seeds the particles (seeding.py), builds the solver
 (solver_api.make_solver), then steps it with simulation.Simulation; its
-RunFolderSink measures the state at each output time (metrics.py) and
+RunFolderSink measures the state at each output time (metrics/) and
 rewrites the files (output.py) so that
 whatever has been written is complete and readable if the run stops early
 (Ctrl-C, a crash). At the end the case's checks are evaluated (checks.py).

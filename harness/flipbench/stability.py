@@ -14,7 +14,7 @@ A run is stable when, at every recorded state and step,
   (the solver's reported `cfl_dt`, and the limit recomputed here from
   max|v|: in `watch` from the particle velocities the step started from).
 
-Every quantity comes from the one definition in metrics.py (particle
+Every quantity comes from the one definition in metrics/ (particle
 counts, particles outside, energies, volume drift) and checks.py (energy
 growth); this module only states the bounds. It checks either a finished
 run folder (metrics.csv + steps.csv, states at output times) or a solver

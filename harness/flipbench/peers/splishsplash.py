@@ -5,7 +5,7 @@ scene written from the case (splishsplash_scene.py), and is stepped one SPH
 step at a time, each step capped so it lands on the harness's output times.
 It has no grid: the faces, cell types and pressure views are None, so the
 harness measures density, volume, fronts and energies from the particles on
-the case grid (metrics.py), exactly as for the grid solvers, and reports the
+the case grid (metrics/), exactly as for the grid solvers, and reports the
 divergence as not available. Quasi-2D cases run as 2D; each 2D particle is
 placed at a fixed depth (a low-discrepancy sequence over the slab) so the
 case grid sees the same volume per particle as flipbench's own seeding.

@@ -133,7 +133,7 @@ def time_folders(folder: Path) -> list[tuple[float, Path]]:
 
 
 def grid_case(case: Case, grid: FoamGrid) -> Case:
-    """`case` on the OpenFOAM grid (one cell in z), so metrics.py measures it unchanged."""
+    """`case` on the OpenFOAM grid (one cell in z), so flipbench.metrics measures it unchanged."""
     lx, ly, _ = case.domain.size
     domain = Domain(size=(lx, ly, grid.h), cells=(grid.nx, grid.ny, 1))
     return case.model_copy(update={"domain": domain})
@@ -149,7 +149,7 @@ def alpha_on_grid(alpha: np.ndarray, centres: np.ndarray, grid: FoamGrid) -> np.
 
 
 def measure_series(folder: Path, case: Case, grid: FoamGrid) -> pd.DataFrame:
-    """front_x, column_height (and gauge levels) at every written time, via metrics.py."""
+    """front_x, column_height (and gauge levels) at every written time, via flipbench.metrics."""
     centres = read_internal_field(folder / "0" / "C", grid.cells)
     on_grid = grid_case(case, grid)
     rows = []
