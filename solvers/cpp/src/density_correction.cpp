@@ -6,8 +6,8 @@
 
 #include "flipcore/stages.hpp"
 #include "internal.hpp"
-#include "interpolation.hpp"
 #include "parallel.hpp"
+#include "stencil_batch.hpp"
 
 namespace flipcore {
 namespace {
@@ -75,31 +75,51 @@ void assemble_density_system(State& s, PoissonWorkspace& ws) {
   ws.finalize(s.threads);
 }
 
-// Moves every particle (or those of `only`) by -interp(grad q); returns the
-// largest move [m] before the particles are kept inside.
+// Loads the positions of particles only[first .. first + count) (or, without a
+// list, of [first, first + count)) into x; the unused tail repeats the first
+// particle, as load_batch does.
+void load_listed_batch(const Particles& p, const std::vector<std::uint32_t>* only, std::size_t first, int count,
+                       float (&x)[3][kBatch]) {
+  const float* const position[3] = {p.pos(0), p.pos(1), p.pos(2)};
+  if (!only) {
+    load_batch(position, first, count, x);
+    return;
+  }
+  for (int q = 0; q < kBatch; ++q) {
+    const std::size_t n = (*only)[first + std::size_t(q < count ? q : 0)];
+    for (int a = 0; a < 3; ++a) x[a][q] = position[a][n];
+  }
+}
+
+// Moves every particle (or those of `only`) by -interp(grad q), kBatch at a
+// time (stencil_batch.hpp: the same samples bit for bit); returns the largest
+// move [m] before the particles are kept inside.
 double displace_particles(State& s, const std::vector<std::uint32_t>* only) {
   Particles& p = s.particles;
   const FaceFields& g = s.dc->displacement;
   std::vector<float>& moved_by = s.dc->move_length;
   const std::size_t count = only ? only->size() : p.count;
   moved_by.resize(p.count);  // sized once, whatever `only` holds
-  parallel_for(count, s.threads, [&](std::size_t n) {
-    const std::size_t q = only ? (*only)[n] : n;
-    float x[3] = {p.pos(0)[q], p.pos(1)[q], p.pos(2)[q]};
-    const Stencil st = make_stencil(x, s.inv_h, s.cells);
-    float moved[3];
-    double length2 = 0.0;
-    #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
-    for (int a = 0; a < 3; ++a) {
-      const Corners c = corners(g[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
-      const float dx = gather(g[a].data.data(), c);
-      moved[a] = x[a] - dx;
-      length2 += double(dx) * dx;
+  parallel_for((count + kBatch - 1) / kBatch, s.threads, [&](std::size_t b) {
+    const std::size_t first = b * kBatch;
+    const int lanes = int(std::min<std::size_t>(kBatch, count - first));
+    alignas(32) float x[3][kBatch], dx[3][kBatch];
+    load_listed_batch(p, only, first, lanes, x);
+    sample_faces(g, s.inv_h, s.cells, x, lanes, dx);
+    for (int l = 0; l < lanes; ++l) {
+      const std::size_t n = first + std::size_t(l);
+      const std::size_t q = only ? (*only)[n] : n;
+      float moved[3];
+      double length2 = 0.0;
+      for (int a = 0; a < 3; ++a) {
+        moved[a] = x[a][l] - dx[a][l];
+        length2 += double(dx[a][l]) * dx[a][l];
+      }
+      moved_by[n] = float(length2);
+      keep_particle_inside(s, moved, nullptr);
+      for (int a = 0; a < 3; ++a) p.pos(a)[q] = moved[a];
     }
-    moved_by[n] = float(length2);
-    keep_particle_inside(s, moved, nullptr);
-    for (int a = 0; a < 3; ++a) p.pos(a)[q] = moved[a];
-  });
+  }, kMinParallelItems / kBatch);
   return std::sqrt(parallel_max(count, s.threads, [&](std::size_t n) { return double(moved_by[n]); }));
 }
 
