@@ -25,6 +25,7 @@ add_library(flipcore STATIC
   src/extrapolate.cpp
   src/gravity.cpp
   src/local_scope.cpp
+  src/mic0.cpp
   src/poisson.cpp
   src/resample.cpp
   src/pressure.cpp

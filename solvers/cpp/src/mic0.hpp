@@ -1,0 +1,28 @@
+#pragma once
+// The MIC(0) / IC(0) preconditioner of the CG solve (poisson.cpp): the
+// incomplete Cholesky factor of a finalized workspace and its application,
+// z = M^-1 r, as forward and backward sweeps pipelined across the solve's
+// threads so that every part evaluates every unknown exactly as the
+// one-thread sweep does.
+#include "poisson.hpp"
+
+namespace flipcore {
+
+constexpr double kMicTau = 0.97;  // docs/method.md (0: plain IC(0))
+
+// ws.precon = 1 / sqrt(e) of the modified incomplete Cholesky factor with
+// modification tau (0: IC(0)).
+void build_incomplete_cholesky(PoissonWorkspace& ws, double tau);
+
+// The sweep pipeline of `parts` threads; once per solve, before the first
+// precondition_part.
+void plan_sweeps(PoissonWorkspace& ws, int parts);
+
+// Part `t` of the `sweep`-th preconditioner application (counted from 0):
+// reads ws.r, writes ws.z (and ws.q as scratch). Its definition carries
+// FLIPBENCH_KERNEL; declared plain here, a caller in another file calls the
+// loader-resolved symbol (with the attribute GCC would reference the clones,
+// which are local to mic0.cpp).
+void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep);
+
+}  // namespace flipcore
