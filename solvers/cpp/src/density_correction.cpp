@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "dispatch.hpp"
 #include "flipcore/stages.hpp"
 #include "internal.hpp"
 #include "parallel.hpp"
@@ -91,34 +92,39 @@ void load_listed_batch(const Particles& p, const std::vector<std::uint32_t>* onl
   }
 }
 
+// Moves the particles only[first .. first + lanes) (without a list, [first,
+// first + lanes)) by -interp(grad q) and records each one's squared move.
+FLIPBENCH_KERNEL void displace_batch(State& s, const std::vector<std::uint32_t>* only, std::size_t first,
+                                     int lanes) {
+  Particles& p = s.particles;
+  alignas(32) float x[3][kBatch], dx[3][kBatch];
+  load_listed_batch(p, only, first, lanes, x);
+  sample_faces(s.dc->displacement, s.inv_h, s.cells, x, lanes, dx);
+  for (int l = 0; l < lanes; ++l) {
+    const std::size_t n = first + std::size_t(l);
+    const std::size_t q = only ? (*only)[n] : n;
+    float moved[3];
+    double length2 = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      moved[a] = x[a][l] - dx[a][l];
+      length2 += double(dx[a][l]) * dx[a][l];
+    }
+    s.dc->move_length[n] = float(length2);
+    keep_particle_inside(s, moved, nullptr);
+    for (int a = 0; a < 3; ++a) p.pos(a)[q] = moved[a];
+  }
+}
+
 // Moves every particle (or those of `only`) by -interp(grad q), kBatch at a
 // time (stencil_batch.hpp: the same samples bit for bit); returns the largest
 // move [m] before the particles are kept inside.
 double displace_particles(State& s, const std::vector<std::uint32_t>* only) {
-  Particles& p = s.particles;
-  const FaceFields& g = s.dc->displacement;
   std::vector<float>& moved_by = s.dc->move_length;
-  const std::size_t count = only ? only->size() : p.count;
-  moved_by.resize(p.count);  // sized once, whatever `only` holds
+  const std::size_t count = only ? only->size() : s.particles.count;
+  moved_by.resize(s.particles.count);  // sized once, whatever `only` holds
   parallel_for((count + kBatch - 1) / kBatch, s.threads, [&](std::size_t b) {
     const std::size_t first = b * kBatch;
-    const int lanes = int(std::min<std::size_t>(kBatch, count - first));
-    alignas(32) float x[3][kBatch], dx[3][kBatch];
-    load_listed_batch(p, only, first, lanes, x);
-    sample_faces(g, s.inv_h, s.cells, x, lanes, dx);
-    for (int l = 0; l < lanes; ++l) {
-      const std::size_t n = first + std::size_t(l);
-      const std::size_t q = only ? (*only)[n] : n;
-      float moved[3];
-      double length2 = 0.0;
-      for (int a = 0; a < 3; ++a) {
-        moved[a] = x[a][l] - dx[a][l];
-        length2 += double(dx[a][l]) * dx[a][l];
-      }
-      moved_by[n] = float(length2);
-      keep_particle_inside(s, moved, nullptr);
-      for (int a = 0; a < 3; ++a) p.pos(a)[q] = moved[a];
-    }
+    displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first)));
   }, kMinParallelItems / kBatch);
   return std::sqrt(parallel_max(count, s.threads, [&](std::size_t n) { return double(moved_by[n]); }));
 }
