@@ -128,10 +128,6 @@ class TimedRun:
         self.record.samples.append(Sample(row, measured.histogram, kept))
 
 
-#: The former name, still imported by report/threshold.py; remove once that imports SampledRun.
-RunRecord = SampledRun
-
-
 def stage_medians_ms(record: SampledRun, warmup: int = 0) -> dict[str, float]:
     """Median ms per stage over the steps after `warmup`; a stage that never ran is absent."""
     return timing.stage_medians_ms([{"stage_ns": row} for row in record.stage_ns], warmup)

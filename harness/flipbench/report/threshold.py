@@ -26,7 +26,7 @@ from ..cases import LoadedCase, load_case
 from ..simulation import step_interleaved
 from ..solver_api import make_solver
 from . import plots
-from .runs import RunRecord, SolverFactory, TimedRun
+from .runs import SampledRun, SolverFactory, TimedRun
 
 #: Mode -> the overrides that select it. "off" keeps the stage listed but never runs it.
 MODES: dict[str, tuple[str, ...]] = {
@@ -53,7 +53,7 @@ class ThresholdSpec:
 class ModeRuns:
     mode: str
     loaded: LoadedCase
-    records: list[RunRecord] = field(default_factory=list)
+    records: list[SampledRun] = field(default_factory=list)
 
     @property
     def run_costs_ms(self) -> list[float]:
@@ -70,7 +70,7 @@ class ModeRuns:
         return out
 
     @property
-    def sampled(self) -> RunRecord:
+    def sampled(self) -> SampledRun:
         return self.records[0]  # repeat 0 samples every output interval
 
 
