@@ -1,4 +1,4 @@
-# The full report (~10 minutes on 2 cores): `flipbench report full` (or no NAME).
+# The full report (about 4 minutes on 2 idle cores, 246 s on 06e6560): `flipbench report full` (or no NAME).
 # Its sections are the full profile (profile.yaml beside this file):
 # threshold modes with 6 repeats, stage breakdown, the accuracy-vs-cost sweep
 # (sweeps/accuracy_vs_cost.yaml), renders.
