@@ -265,13 +265,17 @@ def test_both_solvers_resample_to_the_same_positions_and_grid_velocities():
     case = load_case(CASES / "dense_blob", overrides).case
     particles = seed_particles(case)
     solvers = [make_solver(name, case, particles, threads=1) for name in ("cpp", "python")]
+    resampled = 0
     for _ in range(3):
         stats = [s.step() for s in solvers]
         assert stats[0]["dc_resampled_cells"] == stats[1]["dc_resampled_cells"]
-    assert stats[0]["dc_resampled_cells"] >= 0
+        resampled += stats[0]["dc_resampled_cells"]
+    assert resampled > 0  # the packed blob is above resample_above: the comparison covers resampling
     order = [np.argsort(np.asarray(s.particle_ids)) for s in solvers]
     x = [np.asarray(s.positions, dtype=np.float64)[o] for s, o in zip(solvers, order)]
+    v = [np.asarray(s.velocities, dtype=np.float64)[o] for s, o in zip(solvers, order)]
     assert np.abs(x[0] - x[1]).max() <= 1e-4 * max(case.domain.size)
+    assert np.abs(v[0] - v[1]).max() <= 1e-4 * max(np.abs(v[1]).max(), 1e-12)  # as the cross-solver tests
 
 
 # --------------------------------------------------------------------------- 5. diagnostics

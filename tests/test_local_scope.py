@@ -18,7 +18,6 @@ from flipbench import metrics, runner
 from flipbench.cases import load_case
 from flipbench.seeding import seed_particles
 from flipbench.solver_api import make_solver
-from flipbench_numpy.local_scope import dilate
 
 BLOB = Path(__file__).resolve().parents[1] / "cases" / "small_blob"
 #: 24 x 16 x 2 cells of 2 cm: a 6-cell pool, a 2 x 2 x 2-cell blob 4 cells above it.
@@ -28,6 +27,16 @@ SMALL = ["domain.refine=0.5", "density_correction.tolerance=1e-10", "density_cor
 TOUCHING = ["fluid.1.box={min: [0.22, 0.10, 0], max: [0.26, 0.14, 0.04]}"]
 CPP_PROBLEM = runner.solver_problem("cpp")
 SOLVERS = ["python", pytest.param("cpp", marks=pytest.mark.skipif(CPP_PROBLEM is not None, reason=str(CPP_PROBLEM)))]
+
+
+def dilate(cells: np.ndarray, margin: int) -> np.ndarray:
+    """`cells` grown by a box of `margin` cells, clipped at the domain: written out cell by cell
+    here, independently of the solvers' window code."""
+    out = np.zeros(cells.shape, dtype=bool)
+    for index in zip(*np.nonzero(cells)):
+        box = tuple(slice(max(i - margin, 0), i + margin + 1) for i in index)
+        out[box] = True
+    return out
 
 
 def _step(solver_name: str, scope: str, extra=()):

@@ -66,6 +66,15 @@ def test_plan_errors_name_file_line_and_field(tmp_path):
     assert line.startswith(f"{folder / 'plan.yaml'}:6:12: table4.repeats: ") and "6" in line
 
 
+def test_plan_refuses_a_mistyped_solver_and_a_bad_override(tmp_path):
+    folder = _write(tmp_path, f"schema: 1\nname: bad\ntitle: t\nsolvers_compared:\n"
+                    f"  cases: [{{case: {CASES / 'dam_break_2d'}, label: d, overrides: [' =1']}}]\n"
+                    f"  solvers: [cpp, splishplash]\n")
+    lines = _problems(folder)
+    assert any(":6:" in p and "solvers_compared.solvers.1" in p and "splishsplash" in p for p in lines), lines
+    assert any(":5:" in p and "solvers_compared.cases.0.overrides.0" in p for p in lines), lines
+
+
 def test_plan_refuses_missing_cases_both_kinds_and_a_wrong_name(tmp_path):
     folder = _write(tmp_path, "schema: 1\nname: other\ntitle: t\nprofile: quick\n"
                     "small_blob: {case: ../nowhere}\n")

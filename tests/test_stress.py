@@ -187,22 +187,26 @@ def test_checker_accepts_dt_equal_to_an_infinite_cfl_limit():
 KNOWN_UNSTABLE: dict[tuple[str, str], str] = {}
 
 
+#: C++ also on two threads: the threaded stages (tiles, bands, slabs) keep the invariants too.
+SOLVER_THREADS = (("cpp", 1), ("cpp", 2), ("python", 1))
+
+
 def _solver_case_params():
-    for solver in ("cpp", "python"):
+    for solver, threads in SOLVER_THREADS:
         for name in sorted(DESIGNED):
             reason = KNOWN_UNSTABLE.get((solver, name))
             marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
-            yield pytest.param(solver, name, marks=marks, id=f"{solver}-{name}")
+            yield pytest.param(solver, threads, name, marks=marks, id=f"{solver}-t{threads}-{name}")
 
 
-@pytest.mark.parametrize("solver, name", list(_solver_case_params()))
-def test_stress_case_keeps_every_invariant_at_every_step(solver, name):
-    _assert_stable_at_every_step(solver, _case(name))
+@pytest.mark.parametrize("solver, threads, name", list(_solver_case_params()))
+def test_stress_case_keeps_every_invariant_at_every_step(solver, threads, name):
+    _assert_stable_at_every_step(solver, _case(name), threads)
 
 
-def _assert_stable_at_every_step(solver: str, case) -> None:
+def _assert_stable_at_every_step(solver: str, case, threads: int = 1) -> None:
     particles = seed_particles(case)
-    watched = stability.watch(make_solver(solver, case, particles, threads=1), case,
+    watched = stability.watch(make_solver(solver, case, particles, threads=threads), case,
                               case.time.max_steps, particles.count)
     assert len(watched.steps) == case.time.max_steps
     assert watched.violations == [], "\n".join(map(str, watched.violations[:10]))
@@ -218,11 +222,11 @@ VARIANTS = {
 }
 
 
-@pytest.mark.parametrize("solver", ["cpp", "python"])
+@pytest.mark.parametrize("solver, threads", SOLVER_THREADS)
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
-def test_stress_variant_keeps_every_invariant_at_every_step(solver, variant):
+def test_stress_variant_keeps_every_invariant_at_every_step(solver, threads, variant):
     name, overrides = VARIANTS[variant]
-    _assert_stable_at_every_step(solver, load_case(STRESS_CASES[name], overrides).case)
+    _assert_stable_at_every_step(solver, load_case(STRESS_CASES[name], overrides).case, threads)
 
 
 @pytest.mark.parametrize("solver", ["cpp", "python"])

@@ -34,7 +34,7 @@ VALIDATION_PLAN = PLANS / "validation.yaml"
 Model = TypeVar("Model", bound=BaseModel)
 Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9_\-]+$")]
 Label = Annotated[str, Field(pattern=r"^[A-Za-z0-9_\-][A-Za-z0-9_.\-]*$")]  # a folder name, not a path
-Overrides = list[Annotated[str, Field(pattern=r"^[^=]+=.*$")]]
+Overrides = list[Annotated[str, Field(pattern=r"^[^=\s][^=]*=.*$")]]  # KEY=VALUE, as --set and sweeps
 Solver = Literal[SOLVER_NAMES]  # type: ignore[valid-type] - the registry's solvers (peers aside)
 
 

@@ -55,9 +55,9 @@ def potential_energy(positions: np.ndarray, case: Case) -> float:
 # --------------------------------------------------------------------------- grid metrics
 
 
-def volume(ratio: np.ndarray, case: Case) -> float:
-    """V = sum_i min(f_i, 1) h^3 [m^3], f = liquid_fraction (the old rho/rho0 without ghost density)."""
-    return float(np.minimum(ratio, 1.0).sum()) * case.cell_size**3
+def volume(fraction: np.ndarray, case: Case) -> float:
+    """V = sum_i min(f_i, 1) h^3 [m^3], f = liquid_fraction (the particle splat, no ghost density)."""
+    return float(np.minimum(fraction, 1.0).sum()) * case.cell_size**3
 
 
 def divergence(u: np.ndarray, v: np.ndarray, w: np.ndarray, h: float) -> np.ndarray:

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ..output import write_text
 from ..schema import Case
 from ..vocabulary import empty_step_stats
 from . import splishsplash_scene, splishsplash_worker
@@ -66,9 +67,7 @@ def scene_folder(case: Case) -> Path:
     splishsplash_scene.write_box_mesh(mesh)
     scene_file = folder / "scene.json"
     text = json.dumps(splishsplash_scene.scene(case, mesh), indent=1)
-    partial = folder / f".scene.{os.getpid()}.json"
-    partial.write_text(text)
-    partial.replace(scene_file)
+    write_text(scene_file, text)  # temp + rename: concurrent runs share this cache folder
     return folder
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..output import write_text
 from ..schema import Case
 
 #: Fraction of the particle spacing a particle may travel in one step, over the
@@ -149,7 +150,7 @@ def _rigid(obj: Path, lo: list[float], hi: list[float], wall: bool, lay: Layout)
 
 def write_box_mesh(path: Path) -> None:
     """The unit cube every wall and obstacle is scaled from (OBJ, outward normals)."""
-    path.write_text(_BOX_OBJ)
+    write_text(path, _BOX_OBJ)  # temp + rename: concurrent runs share the cache folder
 
 
 def scene(case: Case, obj: Path) -> dict[str, Any]:

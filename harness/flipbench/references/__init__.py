@@ -3,7 +3,7 @@
     table = evaluate_references(case, metrics, folder)   # pandas error table
     results = evaluate_reference_checks("runs/dam_break_2d/cpp")  # checks.references
 
-Modules: data (files and provenance), compare (the one error computation),
+Modules: data (files and provenance), errors (the one error computation),
 dam_break (Martin & Moyce, Ritter, Lobovsky), taylor_green (analytic, jax-cfd),
 hydrostatic (pressure), registry (name -> evaluator, the check hook),
 validation (one run folder against all of them: table, JSON, plot), and the

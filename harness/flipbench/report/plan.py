@@ -22,8 +22,10 @@ from pydantic import Field
 
 from .. import paths
 from ..case_yaml import CaseError, CaseIssue, Mark, mark_for
-from ..plans import Name, PlanModel, Solver, load_yaml_model
+from ..plans import Name, Overrides, PlanModel, Solver, load_yaml_model
 from ..vocabulary import ANY_SOLVER_NAMES
+
+AnySolver = Literal[ANY_SOLVER_NAMES]  # type: ignore[valid-type] - flipbench's solvers and the peers
 
 PLAN_FILE = "plan.yaml"
 REPORTS = paths.project_root() / "reports"
@@ -33,13 +35,13 @@ Mode = Literal["off", "always", "adaptive"]
 class Frame(PlanModel):
     name: Name = Field(description="Label of this frame definition in the tables.")
     description: str = Field(description="What a frame is under these settings, in words.")
-    overrides: list[str] = Field(default_factory=list, description="--set overrides that define it.")
+    overrides: Overrides = Field(default_factory=list, description="--set overrides that define it.")
 
 
 class Table4(PlanModel):
     case: str = Field(description="Case folder, relative to the plan file.")
     solver: Solver = Field("cpp", description="Solver timed.")
-    overrides: list[str] = Field(default_factory=list, description="Overrides common to every run.")
+    overrides: Overrides = Field(default_factory=list, description="Overrides common to every run.")
     modes: list[Mode] = Field(["off", "always", "adaptive"], min_length=2, description="Modes compared.")
     threads: list[Annotated[int, Field(ge=1, le=256)]] = Field([1, 2], min_length=1,
                                                                description="C++ thread counts timed.")
@@ -52,7 +54,7 @@ class MapCase(PlanModel):
     case: str = Field(description="Case folder, relative to the plan file.")
     label: Name = Field(description="Short name in tables and figures.")
     solver: Solver = "cpp"
-    overrides: list[str] = Field(default_factory=list, description="The variant swept (end time, grid).")
+    overrides: Overrides = Field(default_factory=list, description="The variant swept (end time, grid).")
     variant: str = Field("as in the case file", description="What the overrides change, in words.")
     repeats: Annotated[int, Field(ge=1, le=100)] = Field(3, description="Interleaved repeats per point.")
     threads: Annotated[int, Field(ge=1, le=256)] | None = Field(1, description="C++ threads.")
@@ -77,7 +79,7 @@ class ThresholdMap(PlanModel):
 class SmallBlob(PlanModel):
     case: str = Field(description="Case folder, relative to the plan file.")
     solver: Solver = "cpp"
-    overrides: list[str] = Field(default_factory=list)
+    overrides: Overrides = Field(default_factory=list)
     repeats: Annotated[int, Field(ge=1, le=100)] = 6
     threads: Annotated[int, Field(ge=1, le=256)] | None = 1
 
@@ -85,12 +87,12 @@ class SmallBlob(PlanModel):
 class ComparedCase(PlanModel):
     case: str = Field(description="Case folder, relative to the plan file.")
     label: Name = Field(description="Short name in tables.")
-    overrides: list[str] = Field(default_factory=list, description="Overrides of every run (end time...).")
+    overrides: Overrides = Field(default_factory=list, description="Overrides of every run (end time...).")
 
 
 class SolversCompared(PlanModel):
     cases: list[ComparedCase] = Field(min_length=1, description="Scenes compared.")
-    solvers: list[str] = Field(list(ANY_SOLVER_NAMES), min_length=1,
+    solvers: list[AnySolver] = Field(list(ANY_SOLVER_NAMES), min_length=1,
                                description="Registry names; unavailable ones are listed as skipped.")
     refine: list[Annotated[float, Field(gt=0, le=16)]] = Field([0.25, 0.5], min_length=1,
                                                                description="domain.refine values.")
@@ -143,14 +145,16 @@ def load_plan(name_or_path: str | os.PathLike) -> LoadedPlan:
     return LoadedPlan(plan, path)
 
 
+SECTIONS = ("table4", "threshold_map", "small_blob", "solvers_compared")  # a thesis-style plan's sections
+
+
 def _cross_issues(plan: ReportPlan, path: Path, marks) -> list[CaseIssue]:
     """A plan is a profile or has thesis sections, not both; every case folder it names exists."""
     issues = []
-    sections = [s for s in ("table4", "threshold_map", "small_blob", "solvers_compared")
-                if getattr(plan, s) is not None]
+    sections = [s for s in SECTIONS if getattr(plan, s) is not None]
     if (plan.profile is None) == (not sections):
         issues.append(CaseIssue(mark_for(marks, ()), (), "give either 'profile' or thesis sections "
-                                "(table4, threshold_map, small_blob), not both or neither"))
+                                f"({', '.join(SECTIONS)}), not both or neither"))
     if plan.name != path.parent.name and path.name == PLAN_FILE:
         issues.append(CaseIssue(mark_for(marks, ("name",)), ("name",),
                                 f"must equal the folder name '{path.parent.name}'"))

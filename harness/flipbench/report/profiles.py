@@ -1,4 +1,4 @@
-"""What `flipbench report` runs: the full profile (~10 min on 2 cores) and --quick (~2 min, CI).
+"""What `flipbench report` runs: the full profile (about 4 min on 2 idle cores) and --quick (~1 min, CI).
 
 The profiles are data: reports/<name>/profile.yaml, a named list of sections
 with their runs (validated by plans.ProfilePlan, file:line errors); this
@@ -84,6 +84,7 @@ def load_profile(name: str, path: Path | None = None) -> Profile:
         sweep_workers=s.sweep_workers,
         main_case=plan.main_case,
         notes=tuple(plan.notes),
-        convergence=tuple(ConvergenceSpec(_case_path(r.case), r.solver, tuple(r.refinements), threads=r.threads)
+        convergence=tuple(ConvergenceSpec(_case_path(r.case), r.solver, tuple(r.refinements),
+                                          overrides=ConvergenceSpec.overrides + tuple(r.set), threads=r.threads)
                           for r in s.convergence),
     )

@@ -26,7 +26,9 @@ from .. import runner
 from ..cases import load_case
 from ..references import dam_break, evaluate_references, openfoam
 from ..references.errors import error_table
+from ..run_folder import inspect
 from ..solver_api import solver_problem
+from ..timing import interleaved_order
 
 FRONT, HEIGHT = "martin_moyce_1952_front", "martin_moyce_1952_height"
 
@@ -42,14 +44,16 @@ def _errors(table: pd.DataFrame) -> dict[str, float]:
     return out
 
 
-def _interfoam(case, walls: str) -> dict | None:
-    """interFoam on the case's own grid (x cells), or None when OpenFOAM is not installed."""
+def _interfoam(case) -> dict | None:
+    """interFoam on the case's own grid (x cells) with the case's wall condition
+    (openfoam.case_walls, which refuses what one 2D patch cannot express), or None when
+    OpenFOAM is not installed."""
     try:
         openfoam.require_openfoam()
     except openfoam.OpenFoamMissing:
         return None
     with tempfile.TemporaryDirectory(prefix="flipbench-foam-") as folder:
-        result = openfoam.run_openfoam(case, case.cells[0], Path(folder) / "case", walls=walls)
+        result = openfoam.run_openfoam(case, case.cells[0], Path(folder) / "case")
     series = result.series
     table = error_table(dam_break.martin_moyce_front(case, series) + dam_break.martin_moyce_height(case, series))
     sim = float(series["time"].max())
@@ -65,17 +69,18 @@ def run_section(spec, case_path: Callable[[str], str], out: Path,
     solvers = []
     for name in spec.solvers:
         problem = solver_problem(name)
-        (skipped.append(f"{name}: {problem}") if problem else solvers.append(name))
+        if problem:
+            skipped.append(f"{name}: {problem}")
+        else:
+            solvers.append(name)
     for scene in spec.cases:
         for refine in spec.refine:
             loaded = load_case(case_path(scene.case), [*scene.overrides, f"domain.refine={refine}"])
             case = loaded.case
-            walls = getattr(getattr(case, "boundary", None), "walls", "free_slip")
             costs: dict[str, list[float]] = {s: [] for s in solvers}
             first: dict[str, dict] = {}
             for repeat in range(spec.repeats):
-                order = solvers[repeat % len(solvers):] + solvers[:repeat % len(solvers)]
-                for name in order:
+                for name in interleaved_order(solvers, repeat):
                     log(f"report:   solvers compared: {scene.label} refine {refine} {name} (repeat {repeat + 1})")
                     root = out / "runs" / f"{scene.label}_refine{refine:g}" / f"repeat{repeat + 1}"
                     result = runner.run_case(loaded, name, root, threads=spec.threads, overwrite=True)
@@ -85,7 +90,7 @@ def run_section(spec, case_path: Callable[[str], str], out: Path,
                     summary = result.summary
                     costs[name].append(summary["wall_time_s"] / summary["sim_time"])
                     if name not in first:
-                        metrics = pd.read_csv(result.folder / "metrics.csv")
+                        metrics = inspect(result.folder).metrics
                         first[name] = {"particles": int(metrics["particles"].iloc[0]),
                                        "volume_drift_max": float(metrics["volume_drift"].abs().max()),
                                        **_errors(evaluate_references(case, metrics, result.folder))}
@@ -97,7 +102,7 @@ def run_section(spec, case_path: Callable[[str], str], out: Path,
                              "wall_s_per_sim_s": statistics.median(costs[name]),
                              "cost_vs_cpp": statistics.median(ratios) if ratios else math.nan})
             if spec.openfoam:
-                foam = _interfoam(case, "noSlip" if walls == "no_slip" else "slip")
+                foam = _interfoam(case)
                 if foam is None:
                     skipped.append("interFoam: OpenFOAM is not installed (apt-get install openfoam)")
                 else:

@@ -1,4 +1,4 @@
-"""Advection and boundary projection, docs/method.md stage 8 (docs/method.md stage 8).
+"""Advection and boundary projection, docs/method.md stage 8.
 
 Particles are stored as (3, N) arrays (structure of arrays).
 """
