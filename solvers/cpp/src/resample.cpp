@@ -102,9 +102,9 @@ long resample_degenerate_cells(State& s) {
   const DensityCorrectionSettings& dc = s.config.density_correction;
   const Dims d = s.cells;
   const std::uint64_t step_key = mix(mix(s.config.seed) ^ std::uint64_t(s.step + 1));
-  std::vector<std::uint32_t> rows;
-  std::vector<std::pair<std::uint64_t, std::uint32_t>> order;
-  std::vector<double> placed;
+  std::vector<std::uint32_t>& rows = s.dc->resample_rows;
+  std::vector<std::pair<std::uint64_t, std::uint32_t>>& order = s.dc->resample_order;
+  std::vector<double>& placed = s.dc->resample_placed;
   long resampled = 0;
   for (int k = 0; k < d.nz; ++k)
     for (int j = 0; j < d.ny; ++j)

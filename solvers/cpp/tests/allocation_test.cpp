@@ -50,6 +50,7 @@ struct Variant {
   int threads;
   int cells = 16;  // per axis; 48 makes the grid loops (extrapolation, dilation) run in parallel too
   bool into_tank = false;  // the blob falls into a resting layer: the local window grows on impact
+  double resample_above = 0.0;  // > 1: set it (low, so cells are resampled during the counted steps)
 };
 
 class AllocationFree : public ::testing::TestWithParam<Variant> {};
@@ -68,6 +69,7 @@ TEST_P(AllocationFree, StepsAfterTheFirstDoNotAllocate) {
   scene.config.density_correction.solve = {1e-4, 200, Preconditioner::mic0};
   scene.config.pressure = {1e-5, 500, Preconditioner::mic0};
   scene.config.dt_max = 0.005;
+  if (v.resample_above > 1.0) scene.config.density_correction.resample_above = v.resample_above;
   if (v.into_tank) {
     add_box(scene, {0, 0, 0}, {0.16, 0.04, 0.16});
     add_box(scene, {0.06, 0.06, 0.06}, {0.10, 0.10, 0.10}, 3.0, {0, 0, 0}, 2);
@@ -78,10 +80,17 @@ TEST_P(AllocationFree, StepsAfterTheFirstDoNotAllocate) {
   for (int n = 0; n < 5; ++n) solver.step();
   allocations = 0;
   counting = true;
-  long dc_steps = 0;
-  for (int n = 0; n < 10; ++n) dc_steps += solver.step().dc_triggered;
+  long dc_steps = 0, resampled = 0;
+  for (int n = 0; n < 10; ++n) {
+    const StepStats& st = solver.step();
+    dc_steps += st.dc_triggered;
+    resampled += st.dc_resampled_cells;
+  }
   counting = false;
   EXPECT_EQ(allocations.load(), 0) << v.name;
+  if (v.resample_above > 1.0) {
+    EXPECT_GT(resampled, 0);  // the resampling path was exercised
+  }
   if (v.density == DensityMode::always) {
     EXPECT_EQ(dc_steps, 10);  // the correction's path was exercised
   }
@@ -96,7 +105,9 @@ INSTANTIATE_TEST_SUITE_P(
                       Variant{"pic_no_dc_1", Transfer::pic, DensityMode::off, DensityScope::global, 1},
                       Variant{"large_grid_local_2", Transfer::flip, DensityMode::always, DensityScope::local, 2, 48},
                       Variant{"blob_into_tank_local_1", Transfer::flip, DensityMode::adaptive, DensityScope::local, 1,
-                              16, true}),
+                              16, true},
+                      Variant{"flip_dc_resample_1", Transfer::flip, DensityMode::always, DensityScope::global, 1,
+                              16, false, 1.05}),
     [](const ::testing::TestParamInfo<Variant>& info) { return std::string(info.param.name); });
 
 }  // namespace
