@@ -32,11 +32,16 @@ void mark_unknown_faces(const State& s, int a, PoissonWorkspace& ws) {
   });
 }
 
-// Per unknown (ws.cells order): the ghosts it sees; empty when all walls are free slip.
-std::vector<std::uint8_t> ghost_counts(const State& s, int a, const PoissonWorkspace& ws) {
-  std::vector<std::uint8_t> counts;
+// Per unknown (ws.cells order): the ghosts it sees, in s.viscosity_ghosts (reused
+// across steps); empty when all walls are free slip.
+const std::vector<std::uint8_t>& ghost_counts(State& s, int a, const PoissonWorkspace& ws) {
+  std::vector<std::uint8_t>& counts = s.viscosity_ghosts;
+  counts.clear();
   if (!has_no_slip_walls(s.config) && !s.has_obstacle_ghosts) return counts;
   const Dims d = ws.dims;
+  // Room for every face of the component, so a growing fluid region does not
+  // reallocate it in a later step (ws.cells.size() <= d.size()).
+  counts.reserve(d.size());
   counts.resize(ws.cells.size());
   parallel_for(ws.cells.size(), s.threads, [&](std::size_t m) {
     const std::size_t f = ws.cells[m];
@@ -57,7 +62,7 @@ int diffuse_implicit(State& s, int a, double nu_dt_over_h2) {
     if (ws.unknown[f]) ws.b[f] = shift * u[f];
   ws.finalize(s.threads);
   // A ghost -u at distance h: (u - (-u)) puts 2 on the diagonal per ghost.
-  const std::vector<std::uint8_t> ghosts = ghost_counts(s, a, ws);
+  const std::vector<std::uint8_t>& ghosts = ghost_counts(s, a, ws);
   for (std::size_t m = 0; m < ghosts.size(); ++m) ws.diagonal[m] += 2.0 * ghosts[m];
   const SolveResult result = solve_pcg(ws, s.config.viscosity_solve, s.threads);
   if (result.iterations > 0)
@@ -72,14 +77,15 @@ void diffuse_explicit(State& s, int a, double nu_dt_over_h2) {
   ws.reset(face_dims(s.cells, a), 1.0);
   mark_unknown_faces(s, a, ws);
   ws.finalize(s.threads);
-  const std::vector<std::uint8_t> ghosts = ghost_counts(s, a, ws);
+  const std::vector<std::uint8_t>& ghosts = ghost_counts(s, a, ws);
   // A ghost side adds 2 to the diagonal and no off-diagonal, so the Gershgorin
   // bound 2 * 6 of the operator, and the sub-step count, stay as without ghosts.
   const int substeps = std::max(1, int(std::ceil(6.0 * nu_dt_over_h2)));
   const double rate = nu_dt_over_h2 / substeps;
   const Dims d = ws.dims;
   float* u = s.velocity[a].data.data();
-  std::vector<float> next(u, u + d.size());
+  std::vector<float>& next = s.viscosity_next;
+  next.assign(u, u + d.size());
   for (int n = 0; n < substeps; ++n) {
     parallel_for(ws.cells.size(), s.threads, [&](std::size_t m) {
       const std::size_t f = ws.cells[m];

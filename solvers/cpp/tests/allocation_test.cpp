@@ -51,6 +51,8 @@ struct Variant {
   int cells = 16;  // per axis; 48 makes the grid loops (extrapolation, dilation) run in parallel too
   bool into_tank = false;  // the blob falls into a resting layer: the local window grows on impact
   double resample_above = 0.0;  // > 1: set it (low, so cells are resampled during the counted steps)
+  bool viscous = false;  // viscosity on, all domain walls no-slip (ghost faces in the viscous solve)
+  ViscosityMethod viscosity_method = ViscosityMethod::implicit;
 };
 
 class AllocationFree : public ::testing::TestWithParam<Variant> {};
@@ -70,6 +72,13 @@ TEST_P(AllocationFree, StepsAfterTheFirstDoNotAllocate) {
   scene.config.pressure = {1e-5, 500, Preconditioner::mic0};
   scene.config.dt_max = 0.005;
   if (v.resample_above > 1.0) scene.config.density_correction.resample_above = v.resample_above;
+  if (v.viscous) {
+    scene.config.viscosity_on = true;
+    scene.config.viscosity = 0.01;  // nu dt / h^2 = 0.5 at dt_max: 3 explicit sub-steps
+    scene.config.viscosity_method = v.viscosity_method;
+    scene.config.viscosity_solve = {1e-5, 200, Preconditioner::mic0};
+    scene.config.no_slip_walls = {true, true, true};
+  }
   if (v.into_tank) {
     add_box(scene, {0, 0, 0}, {0.16, 0.04, 0.16});
     add_box(scene, {0.06, 0.06, 0.06}, {0.10, 0.10, 0.10}, 3.0, {0, 0, 0}, 2);
@@ -80,16 +89,20 @@ TEST_P(AllocationFree, StepsAfterTheFirstDoNotAllocate) {
   for (int n = 0; n < 5; ++n) solver.step();
   allocations = 0;
   counting = true;
-  long dc_steps = 0, resampled = 0;
+  long dc_steps = 0, resampled = 0, viscosity_iterations = 0;
   for (int n = 0; n < 10; ++n) {
     const StepStats& st = solver.step();
     dc_steps += st.dc_triggered;
     resampled += st.dc_resampled_cells;
+    viscosity_iterations += st.viscosity_iterations;
   }
   counting = false;
   EXPECT_EQ(allocations.load(), 0) << v.name;
   if (v.resample_above > 1.0) {
     EXPECT_GT(resampled, 0);  // the resampling path was exercised
+  }
+  if (v.viscous && v.viscosity_method == ViscosityMethod::implicit) {
+    EXPECT_GT(viscosity_iterations, 0);  // the viscous solve ran
   }
   if (v.density == DensityMode::always) {
     EXPECT_EQ(dc_steps, 10);  // the correction's path was exercised
@@ -107,7 +120,11 @@ INSTANTIATE_TEST_SUITE_P(
                       Variant{"blob_into_tank_local_1", Transfer::flip, DensityMode::adaptive, DensityScope::local, 1,
                               16, true},
                       Variant{"flip_dc_resample_1", Transfer::flip, DensityMode::always, DensityScope::global, 1,
-                              16, false, 1.05}),
+                              16, false, 1.05},
+                      Variant{"flip_viscous_no_slip_implicit_2", Transfer::flip, DensityMode::off,
+                              DensityScope::global, 2, 16, false, 0.0, true, ViscosityMethod::implicit},
+                      Variant{"apic_viscous_no_slip_explicit_1", Transfer::apic, DensityMode::off,
+                              DensityScope::global, 1, 16, false, 0.0, true, ViscosityMethod::explicit_}),
     [](const ::testing::TestParamInfo<Variant>& info) { return std::string(info.param.name); });
 
 }  // namespace

@@ -101,6 +101,10 @@ struct State {
   Field<float> pressure;
 
   std::unique_ptr<DensityCorrectionBuffers> dc;
+  // Viscosity (viscosity.cpp) scratch, reused across steps: per unknown face the
+  // ghosts it sees (no-slip walls/obstacles), and the explicit sub-step's next u.
+  std::vector<std::uint8_t> viscosity_ghosts;
+  std::vector<float> viscosity_next;
   std::shared_ptr<PoissonWorkspace> poisson;  // pressure, density correction, viscosity
   std::array<Field<std::uint8_t>, 3> face_valid;
 
