@@ -90,7 +90,10 @@ FLIPBENCH_KERNEL void advect_batch(State& s, const float* first_stage, std::size
   load_batch(position, begin, count, x);
   load_batch(velocity, begin, count, v);
   if (s.config.advection == Advection::rk2) {
-    alignas(32) float v1[3][kBatch], mid[3][kBatch], v2[3][kBatch];
+    // Sampling writes only the first `count` lanes, but the loops below run over
+    // all kBatch: zeroed tails keep mid (and the stencils built from it) on the
+    // tail's copy of the first particle instead of reading indeterminate floats.
+    alignas(32) float v1[3][kBatch] = {}, mid[3][kBatch], v2[3][kBatch] = {};
     if (first_stage) {
       const float* const sampled[3] = {first_stage, first_stage + p.count, first_stage + 2 * p.count};
       load_batch(sampled, begin, count, v1);
