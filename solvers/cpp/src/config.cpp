@@ -1,6 +1,7 @@
 #include "flipcore/config.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 
@@ -28,6 +29,14 @@ void validate(const Config& c) {
   for (int a = 0; a < 3; ++a)
     if (c.cells[a] < 1 || c.cells[a] > 4096) bad("cells must lie in [1, 4096] along every axis");
   if (double(c.cells[0]) * c.cells[1] * c.cells[2] >= 4.0e9) bad("the grid has too many cells");
+  // Batched stencils index faces as int32 (stencil_batch.hpp): every face
+  // component, e.g. (nx + 1) ny nz, must have fewer than 2^31 faces.
+  for (int a = 0; a < 3; ++a) {
+    std::int64_t faces = 1;
+    for (int b = 0; b < 3; ++b) faces *= std::int64_t(c.cells[b]) + (b == a ? 1 : 0);
+    if (faces >= (std::int64_t(1) << 31))
+      bad("the grid has too many faces: (nx+1) ny nz, nx (ny+1) nz and nx ny (nz+1) must each be below 2^31");
+  }
   require_positive(c.h, "h");
   if (c.particles_per_cell < 1) bad("particles_per_cell must be at least 1");
   for (double g : c.gravity) require_finite(g, "gravity");

@@ -144,5 +144,28 @@ TEST(Stability, BadInputIsRefusedWithAClearError) {
   EXPECT_THROW(s.solver(), std::invalid_argument);
 }
 
+// Face indices are int32 in the batched stencils: a grid with 2^31 or more
+// faces of one component is refused before anything is allocated, even when
+// its cell count is below the cell limit.
+TEST(Stability, GridWithTooManyFacesIsRefused) {
+  Config c = testing::make_scene(4, 4, 4, 0.1).config;
+  const auto message = [&]() -> std::string {
+    try {
+      validate(c);
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "";
+  };
+  c.cells = {1024, 1024, 2046};  // (nx+1) ny nz = 2^31 - 2048, nx ny (nz+1) = 2^31 - 2^20
+  EXPECT_EQ(message(), "");
+  c.cells = {1024, 1024, 2047};  // nx ny (nz+1) = 2^31
+  EXPECT_NE(message().find("too many faces"), std::string::npos) << message();
+  c.cells = {2047, 1024, 1024};  // (nx+1) ny nz = 2^31
+  EXPECT_NE(message().find("too many faces"), std::string::npos) << message();
+  c.cells = {1290, 1290, 1290};  // 2146689000 cells (< 2^31), (nx+1) ny nz = 2148353100
+  EXPECT_NE(message().find("too many faces"), std::string::npos) << message();
+}
+
 }  // namespace
 }  // namespace flipcore
