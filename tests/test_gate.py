@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from flipbench import gate, runner
+from flipbench import gate, gate_runs, runner
 from flipbench.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,20 +77,20 @@ def test_timing_ratio_regresses_only_when_its_whole_interval_is_past_the_toleran
 
 
 def test_committed_baselines_cover_the_whole_suite_with_commit_and_machine():
-    for entry in gate.SUITE:
+    for entry in gate_runs.select()[0]:
         data = json.loads((BASELINES / f"{entry.name}.json").read_text())
         assert set(data["solvers"]) == set(gate.SOLVERS), entry.name
         assert data["provenance"]["git"]["commit"] and data["provenance"]["machine"]["cpu"]
         for solver in gate.SOLVERS:
             assert data["solvers"][solver]["metrics"], (entry.name, solver)
     timing = json.loads((BASELINES / "timing.json").read_text())
-    for pair in gate.TIMING:
+    for pair in gate_runs.select()[1]:
         for solver in gate.SOLVERS:
             assert math.isfinite(timing["pairs"][pair.name][solver]["ratio"])
 
 
 def test_every_stress_entry_gates_stability_and_every_stress_case_is_in_the_suite():
-    stress = {e.name for e in gate.SUITE if e.stress}
+    stress = {e.name for e in gate_runs.select()[0] if e.stress}
     assert stress == {f"stress_{p.parent.name}" for p in (ROOT / "cases" / "stress").glob("*/case.yaml")}
 
 
@@ -103,7 +103,7 @@ ENTRY = "stress_single_particle"  # the fake solver keeps its invariants (a ball
 @pytest.fixture
 def fake_results(tmp_path, fake_solver_factory):
     """A results folder for one stress entry, both solver slots run by the fake solver."""
-    (entry,) = [e for e in gate.SUITE if e.name == ENTRY]
+    (entry,), _ = gate_runs.select([ENTRY])
     loaded = entry.load()
     for solver in gate.SOLVERS:
         runner.run_case(loaded, solver, tmp_path / "results", solver_factory=fake_solver_factory)

@@ -8,11 +8,12 @@ from flipbench.cases import CaseError
 
 
 def test_the_gate_plan_is_the_suite_the_baselines_were_made_from():
-    for entry in gate.SUITE:
+    suite, timing = gate_runs.select()
+    for entry in suite:
         assert (gate.DEFAULT_BASELINES / f"{entry.name}.json").is_file(), entry.name
-    assert {e.name for e in gate.SUITE if e.stress} == {e.name for e in gate.SUITE if e.name.startswith("stress_")}
-    assert [p.name for p in gate.TIMING] == ["dense_blob_adaptive_over_always", "dense_blob_always_over_off"]
-    assert gate.THREADS == 1
+    assert {e.name for e in suite if e.stress} == {e.name for e in suite if e.name.startswith("stress_")}
+    assert [p.name for p in timing] == ["dense_blob_adaptive_over_always", "dense_blob_always_over_off"]
+    assert gate_runs.threads() == 1
 
 
 def test_the_validation_plan_loads_with_unique_run_folders():
@@ -58,8 +59,8 @@ def test_a_bad_gate_plan_is_a_gate_error_not_a_traceback(tmp_path, monkeypatch):
     path = _write(tmp_path, "plan: gate\nschema: 2\nentries: []\n")
     load = gate_runs._suite.__wrapped__  # the uncached function
     monkeypatch.setattr(gate_runs, "_suite", lambda plan_file=path: load(plan_file))
-    with pytest.raises(gate.GateError, match="plan.yaml:2:9: schema"):
-        gate.select([])
+    with pytest.raises(gate_runs.GateError, match="plan.yaml:2:9: schema"):
+        gate_runs.select([])
 
 
 def test_the_report_profiles_load_with_every_section():

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 from conftest import DAM_BREAK_2D, SMALL_DAM, fake_factory
-from flipbench import gate, runner
+from flipbench import gate, gate_runs, runner
 from flipbench.cases import load_case
 from flipbench.cli import main
 
@@ -94,7 +94,7 @@ def pristine(tmp_path_factory):
     root = tmp_path_factory.mktemp("pristine")
     run = runner.run_case(load_case(DAM_BREAK_2D, SMALL_DAM), "python", root / "runs",
                           solver_factory=fake_factory).folder
-    (entry,) = [e for e in gate.SUITE if e.name == ENTRY]
+    (entry,), _ = gate_runs.select([ENTRY])
     for solver in gate.SOLVERS:
         runner.run_case(entry.load(), solver, root / "gate", solver_factory=fake_factory)
     assert main(["gate", "--only", ENTRY, "--results", str(root / "gate"), "--baseline",

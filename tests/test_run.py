@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import DAM_BREAK_2D, SMALL_DAM, CrashingSolver, FakeSolver, fake_factory
-from flipbench import checks, runner, vocabulary
+from flipbench import checks, runner, simulation, vocabulary
 from flipbench.cases import load_case
 from flipbench.cli import main
 from flipbench.output import read_image_vti, read_pvd
@@ -268,9 +268,9 @@ def test_output_switches_drop_the_vtk_files(tmp_path):
 
 
 def test_output_times_end_exactly_at_the_end_time(small_dam):
-    assert runner.output_times(small_dam.case) == pytest.approx([0.01, 0.02, 0.03, 0.04, 0.05])
+    assert simulation.output_times(small_dam.case) == pytest.approx([0.01, 0.02, 0.03, 0.04, 0.05])
     odd = load_case(DAM_BREAK_2D, [*SMALL_DAM, "time.end=0.025"]).case
-    assert runner.output_times(odd) == pytest.approx([0.01, 0.02, 0.025])
+    assert simulation.output_times(odd) == pytest.approx([0.01, 0.02, 0.025])
 
 
 def test_unavailable_solver_is_refused_before_anything_is_written(tmp_path, monkeypatch, capsys):

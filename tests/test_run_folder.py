@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import DAM_BREAK_2D, SMALL_DAM, FakeSolver, fake_factory
-from flipbench import gate, run_folder, runner
+from flipbench import gate, gate_runs, run_folder, runner
 from flipbench.cases import load_case
 from flipbench.cli import main
 
@@ -145,7 +145,7 @@ def test_compare_refuses_a_damaged_run(tmp_path, loaded, capsys, damage):
 
 def test_gate_reports_truncated_tables_as_broken_not_ok_or_regression(tmp_path, capsys,
                                                                        fake_solver_factory):
-    (entry,) = [e for e in gate.SUITE if e.name == "stress_single_particle"]
+    (entry,), _ = gate_runs.select(["stress_single_particle"])
     for solver in gate.SOLVERS:
         runner.run_case(entry.load(), solver, tmp_path / "r", solver_factory=fake_solver_factory)
     for solver, name in (("cpp", "steps.csv"), ("python", "metrics.csv")):

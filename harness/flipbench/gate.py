@@ -41,18 +41,7 @@ from typing import Any
 import pandas as pd
 
 from . import output, paths, provenance, run_folder, stability
-from .gate_runs import (  # noqa: F401 - the suite's runners, part of the gate's interface
-    Entry,
-    GateError,
-    TimingPair,
-    _suite,
-    measure_ratio,
-    run_entries,
-    run_timing,
-    select,
-    threads,
-    validate,
-)
+from .gate_runs import Entry, GateError, TimingPair, threads
 from .solver_api import SOLVER_NAMES
 
 ROOT = paths.project_root()
@@ -63,13 +52,6 @@ SOLVERS = SOLVER_NAMES
 KNOWN_FAILURE_SLACK = 0.1
 #: A timing ratio regresses when its interval's low end exceeds baseline * (1 + this).
 RATIO_TOLERANCE = 0.25
-
-
-def __getattr__(name: str) -> Any:  # SUITE, TIMING, THREADS: the plan's, read when first asked for
-    if name in ("SUITE", "TIMING", "THREADS"):
-        entries, pairs, count = _suite()
-        return {"SUITE": entries, "TIMING": pairs, "THREADS": count}[name]
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # --------------------------------------------------------------------------- metrics of one run

@@ -33,7 +33,7 @@ from . import run_folder as run_folder_mod
 from .cases import LoadedCase, memory_problem
 from .schema import Case
 from .seeding import seed_particles
-from .simulation import Simulation, Step, output_times  # noqa: F401 - output_times: runner API
+from .simulation import Simulation, Step
 from .solver_api import ALL_STAGES, StepStats, case_problem, make_solver, solver_problem
 from .vocabulary import STEP_COUNTER_KEYS, STEP_SIZE
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .. import gate
+from .. import gate, gate_runs
 from ..cli import EXIT_BAD_INPUT, EXIT_FAIL, EXIT_OK, add_set_option
 
 
@@ -39,23 +39,23 @@ def _log(line: str) -> None:
 
 def run(args) -> int:
     try:
-        entries, pairs = gate.select(args.only)
+        entries, pairs = gate_runs.select(args.only)
         if args.results is not None:
             results = Path(args.results)
             if not results.is_dir():
-                raise gate.GateError(f"--results {results}: no such folder")
+                raise gate_runs.GateError(f"--results {results}: no such folder")
             if args.overrides:
-                raise gate.GateError("--set applies to runs; it cannot change an existing --results folder")
+                raise gate_runs.GateError("--set applies to runs; it cannot change an existing --results folder")
         else:
             results = Path(args.out)
-            loaded = gate.validate(entries, pairs, args.overrides)
-            gate.run_entries(entries, loaded, results, log=_log)
-            gate.run_timing(pairs, results, args.overrides, log=_log)
+            loaded = gate_runs.validate(entries, pairs, args.overrides)
+            gate_runs.run_entries(entries, loaded, results, log=_log)
+            gate_runs.run_timing(pairs, results, args.overrides, log=_log)
         got = gate.collect(results, entries, pairs)
         if args.update:
             return _update(got, Path(args.baseline), entries, pairs, args.overrides)
         findings = gate.judge_against_baselines(got, Path(args.baseline), entries, pairs)
-    except gate.GateError as exc:
+    except gate_runs.GateError as exc:
         print(f"flipbench gate: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return _report(findings, args.verbose)
