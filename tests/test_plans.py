@@ -64,10 +64,11 @@ def test_a_bad_gate_plan_is_a_gate_error_not_a_traceback(tmp_path, monkeypatch):
 
 
 def test_the_report_profiles_load_with_every_section():
-    from flipbench.report import profiles
+    from flipbench.report import plan, profiles
 
-    for name, build in profiles.PROFILES.items():
-        profile = build()
+    assert plan.PROFILE_NAMES == ("full", "quick")  # read from reports/*/profile.yaml
+    for name in plan.PROFILE_NAMES:
+        profile = profiles.load_profile(name)
         assert profile.name == name and profile.threshold and profile.stages and profile.renders
         assert profile.sweep_file.is_file()
         assert {s.solver for s in profile.threshold} == {"cpp", "python"}

@@ -34,7 +34,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..report.build import build_report  # matplotlib and friends: only when a report is made
-    from ..report.profiles import CASES, PROFILES
+    from ..report.profiles import CASES, load_profile
 
     if not CASES.is_dir():
         print(f"flipbench report: the case library {CASES} is missing (run from a source checkout)",
@@ -57,7 +57,7 @@ def run(args) -> int:
             from ..report.thesis import build_thesis_report
 
             return build_thesis_report(plan, args.out)
-        return build_report(args.out, PROFILES[plan.plan.profile](), scheduler=args.scheduler)
+        return build_report(args.out, load_profile(plan.plan.profile), scheduler=args.scheduler)
     except SweepError as exc:
         print(f"flipbench report: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

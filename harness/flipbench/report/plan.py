@@ -1,8 +1,8 @@
 """Report plans: `reports/<name>/plan.yaml`, what one committed report runs, as validated data.
 
-A plan names either a built-in profile (`profile: quick | full`, the
-threshold / stage / accuracy-vs-cost report) or the sections of the thesis
-report (`table4`, `threshold_map`, `small_blob`). Case paths are relative to
+A plan names either a built-in profile (`profile: NAME`, any reports/NAME/
+holding a profile.yaml, now quick and full: the threshold / stage /
+accuracy-vs-cost report) or the sections of the thesis report (`table4`, `threshold_map`, `small_blob`). Case paths are relative to
 the plan file. Bad plans are refused before anything runs, one line per
 problem with file:line:col, the same way case files are (cases.CaseError).
 
@@ -28,7 +28,11 @@ from ..vocabulary import ANY_SOLVER_NAMES
 AnySolver = Literal[ANY_SOLVER_NAMES]  # type: ignore[valid-type] - flipbench's solvers and the peers
 
 PLAN_FILE = "plan.yaml"
+PROFILE_FILE = "profile.yaml"
 REPORTS = paths.project_root() / "reports"
+#: The built-in profiles: every reports/<name>/ that holds a profile.yaml (quick, full).
+PROFILE_NAMES = tuple(sorted(p.parent.name for p in REPORTS.glob(f"*/{PROFILE_FILE}")))
+Profile = Literal[PROFILE_NAMES]  # type: ignore[valid-type] - read from the files, as the solvers from the registry
 
 Mode = Literal["off", "always", "adaptive"]
 
@@ -105,7 +109,7 @@ class ReportPlan(PlanModel):
     schema_: Literal[1] = Field(alias="schema", description="Plan file version.")
     name: Name = Field(description="The report's name: reports/<name>/.")
     title: str = Field(description="First heading of report.md.")
-    profile: Literal["quick", "full"] | None = Field(None, description="A built-in profile report.")
+    profile: Profile | None = Field(None, description="A built-in profile report: reports/<profile>/profile.yaml.")
     table4: Table4 | None = None
     threshold_map: ThresholdMap | None = None
     small_blob: SmallBlob | None = None

@@ -22,6 +22,7 @@ from pathlib import Path
 
 from .. import paths, plans
 from .convergence import ConvergenceSpec
+from .plan import PROFILE_FILE
 from .stages import StageSpec
 from .threshold import ThresholdSpec
 
@@ -53,24 +54,13 @@ class Profile:
     convergence: tuple[ConvergenceSpec, ...] = ()  # grid-convergence studies
 
 
-def quick() -> Profile:
-    return load_profile("quick")
-
-
-def full() -> Profile:
-    return load_profile("full")
-
-
-PROFILES = {"quick": quick, "full": full}
-
-
 def _case_path(name: str) -> str:
     return str(CASES / name)
 
 
 def load_profile(name: str, path: Path | None = None) -> Profile:
     """The profile `reports/<name>/profile.yaml` (validated by plans.ProfilePlan) as run specs."""
-    plan = plans.load_profile_plan(path or REPORTS / name / "profile.yaml")
+    plan = plans.load_profile_plan(path or REPORTS / name / PROFILE_FILE)
     s = plan.sections
     return Profile(
         name=plan.name,
