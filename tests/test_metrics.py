@@ -137,6 +137,36 @@ def test_volume_drift_is_relative_to_the_initial_volume():
     assert measured.row["fluid_cells"] == 2
 
 
+def test_measure_computes_each_grid_estimate_once_with_the_stand_alone_results(monkeypatch):
+    """measure() splats, counts and masks once and builds rho/rho0 from them: bit for bit the same
+    numbers as density_ratio, liquid_fraction and fluid_mask called on their own (obstacle, jittered lattice)."""
+    from flipbench.metrics import grid
+
+    case = make_case(cells=(6, 6, 6), h=1.0, ppc=8, obstacles=[((4, 0, 0), (6, 3, 6))])
+    points = lattice(case, 3) + np.random.default_rng(3).uniform(-0.1, 0.1, (6**3 * 27, 3))
+    points = np.clip(points, 0.01, 5.99)[lattice(case, 3)[:, 1] < 4.0]
+    calls = {"_splat": 0, "particle_counts": 0, "solid_mask": 0}
+
+    def counted(name, real):
+        def call(*args, **kwargs):
+            calls[name] += 1
+            return real(*args, **kwargs)
+        return call
+
+    for name in calls:
+        monkeypatch.setattr(grid, name, counted(name, getattr(grid, name)))
+    monkeypatch.setattr("flipbench.metrics.measurement.solid_mask", grid.solid_mask)
+    got = metrics.measure(case, metrics.Views(points, np.zeros_like(points)), after_step=False)
+    assert calls == {"_splat": 1, "particle_counts": 1, "solid_mask": 1}
+    monkeypatch.undo()
+    ratio = metrics.density_ratio(points, case)
+    assert np.array_equal(got.ratio, ratio) and ratio[metrics.solid_mask(case)].max() == 0.0
+    assert ratio[metrics.fluid_mask(points, case)].max() > 1.0  # the obstacles' ghost density is in
+    assert got.row["volume"] == metrics.volume(metrics.liquid_fraction(points, case), case)
+    assert got.row["fluid_cells"] == int(metrics.fluid_mask(points, case).sum())
+    assert np.array_equal(got.histogram, metrics.density_histogram(ratio, metrics.fluid_mask(points, case)))
+
+
 def test_solid_cells_are_never_fluid():
     case = make_case(cells=(4, 4, 1), h=1.0, obstacles=[([1, 0, 0], [2, 2, 1])])
     solid = metrics.solid_mask(case)

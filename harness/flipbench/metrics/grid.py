@@ -111,9 +111,13 @@ def density_ratio(positions: np.ndarray, case: Case) -> np.ndarray:
     a wall folded back onto the wall cell (the particle's mirror image); FLUID
     cells add the ghost density of the obstacles around them; SOLID cells read 0.
     """
-    ratio = _splat(positions, case)
     solid = solid_mask(case)
-    fluid = (particle_counts(positions, case) >= 1) & ~solid
+    return density_ratio_of(liquid_fraction(positions, case), fluid_mask(positions, case, solid), solid, case)
+
+
+def density_ratio_of(fraction: np.ndarray, fluid: np.ndarray, solid: np.ndarray, case: Case) -> np.ndarray:
+    """density_ratio from the splat (liquid_fraction), fluid_mask and solid_mask already computed."""
+    ratio = fraction.copy()
     ratio[fluid] += ghost_density(case, solid)[fluid]
     ratio[solid] = 0.0
     return ratio

@@ -19,6 +19,7 @@ from .grid import (
     CELL_FLUID,
     CELL_SOLID,
     density_ratio,
+    density_ratio_of,
     fluid_mask,
     liquid_fraction,
     solid_mask,
@@ -80,10 +81,10 @@ def measure(case: Case, views: Views, initial_volume: float | None = None,
     """
     positions = np.asarray(views.positions, dtype=np.float64)
     velocities = np.asarray(views.velocities, dtype=np.float64)
-    solid = solid_mask(case)
-    ratio = density_ratio(positions, case)
+    solid = solid_mask(case)  # each particle-to-grid estimate once: the ratio is built from the others
     fraction = liquid_fraction(positions, case)
     fluid = fluid_mask(positions, case, solid)
+    ratio = density_ratio_of(fraction, fluid, solid, case)
     vol = volume(fraction, case)
     v0 = vol if initial_volume is None else initial_volume
     speed = max_speed(velocities)
