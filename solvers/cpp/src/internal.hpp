@@ -1,5 +1,7 @@
 #pragma once
 // Helpers shared by several stage files; not part of the library interface.
+#include <array>
+#include <cstddef>
 #include <vector>
 
 #include "flipcore/state.hpp"
@@ -8,6 +10,22 @@
 namespace flipcore {
 
 PoissonWorkspace& poisson_workspace(State& s);
+
+// The cell coordinate the sort (sort.cpp) gives position x on an axis of n cells:
+// positions are finite and >= 0 (kept inside), so truncation is floor.
+inline int sort_cell_coordinate(float x, float inv_h, int n) {
+  const float g = x * inv_h;
+  const int c = g > 0.0f ? static_cast<int>(g) : 0;
+  return c >= n ? n - 1 : c;
+}
+
+// The sort's key of cell c (its bucket in s.sort.bucket_start): the coordinates
+// along s.sort.key_axes, fastest first.
+inline std::size_t sort_key(const State& s, const int c[3]) {
+  const std::array<int, 3>& ax = s.sort.key_axes;
+  const std::size_t n0 = std::size_t(s.cells.extent(ax[0])), n1 = std::size_t(s.cells.extent(ax[1]));
+  return std::size_t(c[ax[0]]) + n0 * (std::size_t(c[ax[1]]) + n1 * std::size_t(c[ax[2]]));
+}
 // Neighbour bits of the cell's non-solid faces.
 std::uint8_t open_neighbours(const State& s, int i, int j, int k);
 // target -= factor * (q_upper - q_lower) / h on every non-solid face.

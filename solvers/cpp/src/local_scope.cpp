@@ -11,6 +11,7 @@
 #include <array>
 
 #include "flipcore/stages.hpp"
+#include "internal.hpp"
 
 namespace flipcore {
 namespace {
@@ -106,14 +107,15 @@ const std::vector<std::uint32_t>& list_window_particles(State& s) {
   list.reserve(s.particles.count);  // once: the particle count does not change
   if (box.empty()) return list;
   const std::array<int, 3>& ax = s.sort.key_axes;
-  const std::size_t n0 = std::size_t(s.cells.extent(ax[0])), n1 = std::size_t(s.cells.extent(ax[1]));
+  const std::size_t run = std::size_t(box.hi[ax[0]] - box.lo[ax[0]]);
   int c[3];
+  c[ax[0]] = box.lo[ax[0]];
   for (c[ax[2]] = box.lo[ax[2]]; c[ax[2]] < box.hi[ax[2]]; ++c[ax[2]])
     for (c[ax[1]] = box.lo[ax[1]]; c[ax[1]] < box.hi[ax[1]]; ++c[ax[1]]) {
       // One run of keys along the fastest sort axis: contiguous rows.
-      const std::size_t row = n0 * (std::size_t(c[ax[1]]) + n1 * std::size_t(c[ax[2]]));
-      const std::uint32_t first = s.sort.bucket_start[row + std::size_t(box.lo[ax[0]])];
-      const std::uint32_t end = s.sort.bucket_start[row + std::size_t(box.hi[ax[0]])];
+      const std::size_t key = sort_key(s, c);
+      const std::uint32_t first = s.sort.bucket_start[key];
+      const std::uint32_t end = s.sort.bucket_start[key + run];
       for (std::uint32_t q = first; q < end; ++q) list.push_back(q);
     }
   return list;
@@ -131,17 +133,14 @@ bool window_particles_stay_near_their_cells(const State& s) {
   if (box.empty()) return true;
   const std::array<int, 3>& ax = s.sort.key_axes;
   const int tiled[2] = {ax[1], ax[2]};
-  const std::size_t n0 = std::size_t(s.cells.extent(ax[0])), n1 = std::size_t(s.cells.extent(ax[1]));
   int c[3];
   for (c[ax[2]] = box.lo[ax[2]]; c[ax[2]] < box.hi[ax[2]]; ++c[ax[2]])
     for (c[ax[1]] = box.lo[ax[1]]; c[ax[1]] < box.hi[ax[1]]; ++c[ax[1]])
       for (c[ax[0]] = box.lo[ax[0]]; c[ax[0]] < box.hi[ax[0]]; ++c[ax[0]]) {
-        const std::size_t key = std::size_t(c[ax[0]]) + n0 * (std::size_t(c[ax[1]]) + n1 * std::size_t(c[ax[2]]));
+        const std::size_t key = sort_key(s, c);
         for (std::uint32_t q = s.sort.bucket_start[key]; q < s.sort.bucket_start[key + 1]; ++q)
           for (int a : tiled) {
-            const int n = s.cells.extent(a);
-            const float g = s.particles.pos(a)[q] * s.inv_h;  // sort.cpp's cell_coordinate
-            const int now = std::min(g > 0.0f ? static_cast<int>(g) : 0, n - 1);
+            const int now = sort_cell_coordinate(s.particles.pos(a)[q], s.inv_h, s.cells.extent(a));
             if (now < c[a] - 1 || now > c[a] + 1) return false;
           }
       }

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "flipcore/stages.hpp"
+#include "internal.hpp"
 #include "interpolation.hpp"
 
 namespace flipcore {
@@ -37,9 +38,7 @@ int sublattice_size(std::int32_t count) {
 
 // Row range of the particles of cell (i, j, k) in the sorted arrays.
 std::pair<std::uint32_t, std::uint32_t> cell_rows(const State& s, const int c[3]) {
-  const std::array<int, 3>& ax = s.sort.key_axes;
-  const std::size_t n0 = std::size_t(s.cells.extent(ax[0])), n1 = std::size_t(s.cells.extent(ax[1]));
-  const std::size_t key = std::size_t(c[ax[0]]) + n0 * (std::size_t(c[ax[1]]) + n1 * std::size_t(c[ax[2]]));
+  const std::size_t key = sort_key(s, c);
   return {s.sort.bucket_start[key], s.sort.bucket_start[key + 1]};
 }
 
