@@ -19,6 +19,23 @@ inline int sort_cell_coordinate(float x, float inv_h, int n) {
   return c >= n ? n - 1 : c;
 }
 
+// visit(face, lower): every face (i, j, k) of component a with a cell on both
+// sides (not on the domain boundary); the cell above is the face's (i, j, k),
+// the one below `lower` (one less along a).
+template <typename Visit>
+void for_each_interior_face(const Dims& cells, int a, Visit&& visit) {
+  const Dims d = face_dims(cells, a);
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const int face[3] = {i, j, k};
+        if (face[a] == 0 || face[a] == cells.extent(a)) continue;
+        int lower[3] = {i, j, k};
+        lower[a] -= 1;
+        visit(face, lower);
+      }
+}
+
 // The sort's key of cell c (its bucket in s.sort.bucket_start): the coordinates
 // along s.sort.key_axes, fastest first.
 inline std::size_t sort_key(const State& s, const int c[3]) {

@@ -5,6 +5,7 @@
 
 #include "flipcore/state.hpp"
 #include "flipcore/stats.hpp"
+#include "internal.hpp"
 #include "walls.hpp"
 
 namespace flipcore {
@@ -34,21 +35,11 @@ void mark_obstacle_cells(State& s) {
 // Solid faces: on the domain boundary, or next to an obstacle cell. Static.
 void mark_solid_faces(State& s) {
   for (int a = 0; a < 3; ++a) {
-    const Dims d = face_dims(s.cells, a);
-    s.face_flags[a] = Field<std::uint8_t>(d, 0);
-    for (int k = 0; k < d.nz; ++k)
-      for (int j = 0; j < d.ny; ++j)
-        for (int i = 0; i < d.nx; ++i) {
-          const int n[3] = {i, j, k};
-          const int along = n[a];
-          bool solid = along == 0 || along == s.cells.extent(a);
-          if (!solid) {
-            int lo[3] = {i, j, k};
-            lo[a] -= 1;
-            solid = s.obstacle_cell.at(lo[0], lo[1], lo[2]) || s.obstacle_cell.at(i, j, k);
-          }
-          s.face_flags[a].at(i, j, k) = solid ? kFaceSolid : 0;
-        }
+    Field<std::uint8_t>& flags = s.face_flags[a] = Field<std::uint8_t>(face_dims(s.cells, a), kFaceSolid);
+    for_each_interior_face(s.cells, a, [&](const int f[3], const int lo[3]) {
+      const bool solid = s.obstacle_cell.at(lo[0], lo[1], lo[2]) || s.obstacle_cell.at(f[0], f[1], f[2]);
+      flags.at(f[0], f[1], f[2]) = solid ? kFaceSolid : 0;
+    });
   }
 }
 

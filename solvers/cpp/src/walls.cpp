@@ -1,6 +1,7 @@
 // No-slip walls: obstacle ghost faces and the viscous ghost count (walls.hpp).
 #include "walls.hpp"
 
+#include "internal.hpp"
 #include "parallel.hpp"
 
 namespace flipcore {
@@ -30,18 +31,10 @@ void mark_ghost_faces(State& s) {
   s.has_obstacle_ghosts = any;
   if (!any) return;
   for (int a = 0; a < 3; ++a) {
-    const Dims d = face_dims(s.cells, a);
-    s.ghost_face[a] = Field<std::uint8_t>(d, 0);
-    for (int k = 0; k < d.nz; ++k)
-      for (int j = 0; j < d.ny; ++j)
-        for (int i = 0; i < d.nx; ++i) {
-          int lo[3] = {i, j, k};
-          const int along = lo[a];
-          if (along == 0 || along == s.cells.extent(a)) continue;
-          lo[a] -= 1;
-          s.ghost_face[a].at(i, j, k) =
-              s.no_slip_cell.at(lo[0], lo[1], lo[2]) && s.no_slip_cell.at(i, j, k) ? 1 : 0;
-        }
+    Field<std::uint8_t>& ghost = s.ghost_face[a] = Field<std::uint8_t>(face_dims(s.cells, a), 0);
+    for_each_interior_face(s.cells, a, [&](const int f[3], const int lo[3]) {
+      ghost.at(f[0], f[1], f[2]) = s.no_slip_cell.at(lo[0], lo[1], lo[2]) && s.no_slip_cell.at(f[0], f[1], f[2]);
+    });
   }
 }
 
