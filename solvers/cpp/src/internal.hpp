@@ -10,6 +10,8 @@
 namespace flipcore {
 
 PoissonWorkspace& poisson_workspace(State& s);
+// Reserves the resampling buffers for the densest cell possible (resample.cpp).
+void reserve_resample_buffers(State& s);
 
 // The cell coordinate the sort (sort.cpp) gives position x on an axis of n cells:
 // positions are finite and >= 0 (kept inside), so truncation is floor.

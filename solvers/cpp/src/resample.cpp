@@ -53,7 +53,7 @@ void sample_velocity(const State& s, const float x[3], float v[3], float affine[
 }
 
 void resample_cell(State& s, const int cell[3], std::uint64_t cell_key, std::vector<std::uint32_t>& rows,
-                   std::vector<std::pair<std::uint64_t, std::uint32_t>>& order, std::vector<double>& placed) {
+                   std::vector<std::uint32_t>& order) {
   Particles& p = s.particles;
   const auto [begin, end] = cell_rows(s, cell);
   rows.clear();
@@ -63,26 +63,28 @@ void resample_cell(State& s, const int cell[3], std::uint64_t cell_key, std::vec
   const std::uint32_t subcells = std::uint32_t(k) * k * k;
   // A random order of the sub-cells: sorted by their hash, ties by index.
   order.clear();
-  for (std::uint32_t m = 0; m < subcells; ++m) order.push_back({mix(cell_key ^ m), m});
-  std::sort(order.begin(), order.end());
-  // New positions in cell units, then shifted so the cell's centre of mass stays put
-  // (resampling must not lift a falling cloud back to the cell centre).
-  placed.resize(3 * rows.size());
-  double shift[3] = {0.0, 0.0, 0.0};
-  for (std::size_t r = 0; r < rows.size(); ++r) {
-    const std::uint32_t sub = order[r].second;
+  for (std::uint32_t m = 0; m < subcells; ++m) order.push_back(m);
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    const std::uint64_t ha = mix(cell_key ^ a), hb = mix(cell_key ^ b);
+    return ha < hb || (ha == hb && a < b);
+  });
+  // New position of rank r in cell units (computed twice rather than stored).
+  auto placed = [&](std::size_t r, int a) {
+    const std::uint32_t sub = order[r];
     const std::uint32_t coord[3] = {sub % k, (sub / k) % k, sub / (std::uint32_t(k) * k)};
-    for (int a = 0; a < 3; ++a) {
-      const double u = unit_interval(mix(cell_key ^ ((std::uint64_t(3 * r + a) + 1) << 32)));
-      placed[3 * r + a] = cell[a] + (coord[a] + 0.5 + kSubcellJitter * (u - 0.5)) / k;
-      shift[a] += double(p.pos(a)[rows[r]]) / s.h - placed[3 * r + a];
-    }
-  }
+    const double u = unit_interval(mix(cell_key ^ ((std::uint64_t(3 * r + a) + 1) << 32)));
+    return cell[a] + (coord[a] + 0.5 + kSubcellJitter * (u - 0.5)) / k;
+  };
+  // Shifted so the cell's centre of mass stays put (resampling must not lift
+  // a falling cloud back to the cell centre).
+  double shift[3] = {0.0, 0.0, 0.0};
+  for (std::size_t r = 0; r < rows.size(); ++r)
+    for (int a = 0; a < 3; ++a) shift[a] += double(p.pos(a)[rows[r]]) / s.h - placed(r, a);
   const bool apic = !p.affine.empty();
   for (std::size_t r = 0; r < rows.size(); ++r) {
     const std::uint32_t q = rows[r];
     float x[3];
-    for (int a = 0; a < 3; ++a) x[a] = float((placed[3 * r + a] + shift[a] / double(rows.size())) * s.h);
+    for (int a = 0; a < 3; ++a) x[a] = float((placed(r, a) + shift[a] / double(rows.size())) * s.h);
     keep_particle_inside(s, x, nullptr);
     float v[3], c[3][3];
     sample_velocity(s, x, v, apic ? c : nullptr);
@@ -97,13 +99,20 @@ void resample_cell(State& s, const int cell[3], std::uint64_t cell_key, std::vec
 
 }  // namespace
 
+void reserve_resample_buffers(State& s) {
+  // A cell holds at most every particle; its k^3 >= N sub-cells are fewer than N + 3 N^(2/3) + ...
+  const std::size_t n = s.particles.count;
+  const std::size_t k = std::size_t(sublattice_size(std::int32_t(n)));
+  s.dc->resample_rows.reserve(n);
+  s.dc->resample_order.reserve(k * k * k);
+}
+
 long resample_degenerate_cells(State& s) {
   const DensityCorrectionSettings& dc = s.config.density_correction;
   const Dims d = s.cells;
   const std::uint64_t step_key = mix(mix(s.config.seed) ^ std::uint64_t(s.step + 1));
   std::vector<std::uint32_t>& rows = s.dc->resample_rows;
-  std::vector<std::pair<std::uint64_t, std::uint32_t>>& order = s.dc->resample_order;
-  std::vector<double>& placed = s.dc->resample_placed;
+  std::vector<std::uint32_t>& order = s.dc->resample_order;
   long resampled = 0;
   for (int k = 0; k < d.nz; ++k)
     for (int j = 0; j < d.ny; ++j)
@@ -111,7 +120,7 @@ long resample_degenerate_cells(State& s) {
         const std::size_t c = d.index(i, j, k);
         if (!s.dc->solve_cell[c] || !(double(s.density[c]) > dc.resample_above)) continue;
         const int cell[3] = {i, j, k};
-        resample_cell(s, cell, mix(step_key ^ std::uint64_t(c)), rows, order, placed);
+        resample_cell(s, cell, mix(step_key ^ std::uint64_t(c)), rows, order);
         ++resampled;
       }
   return resampled;

@@ -164,6 +164,7 @@ void initialize_state(State& s, const Config& config, const float* positions, co
     s.dc->triggered = Field<std::uint8_t>(s.cells, 0);
     for (Field<std::uint8_t>& f : s.dc->window_scratch) f = Field<std::uint8_t>(s.cells, 0);
     for (int a = 0; a < 3; ++a) s.dc->displacement[a] = Field<float>(face_dims(s.cells, a), 0.0f);
+    if (config.density_correction.resample) reserve_resample_buffers(s);
   }
   configure_sort(s);
 }

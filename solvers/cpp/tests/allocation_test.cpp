@@ -4,6 +4,7 @@
 // goes through it).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -107,6 +108,41 @@ TEST_P(AllocationFree, StepsAfterTheFirstDoNotAllocate) {
   if (v.density == DensityMode::always) {
     EXPECT_EQ(dc_steps, 10);  // the correction's path was exercised
   }
+}
+
+// Resampling sizes its buffers by the cell it re-places: a cell denser than any
+// before, mid-run, must find them already reserved (for a cell of every particle).
+TEST(AllocationFree, ResamplingACellDenserThanAnyBeforeDoesNotAllocate) {
+  Scene scene = make_scene(16, 16, 16, 0.01);
+  scene.config.particles_per_cell = 8;
+  scene.config.density_correction_on = true;
+  scene.config.density_correction.mode = DensityMode::always;
+  scene.config.density_correction.resample_above = 1.5;
+  scene.config.density_correction.solve = {1e-4, 200, Preconditioner::mic0};
+  scene.config.pressure = {1e-5, 500, Preconditioner::mic0};
+  scene.config.dt_max = 0.005;
+  add_box(scene, {0, 0, 0}, {0.08, 0.08, 0.08}, 3.0);
+  Solver solver = scene.solver(1);
+  long resampled_before = 0;
+  for (int n = 0; n < 5; ++n) resampled_before += solver.step().dc_resampled_cells;
+  ASSERT_GT(resampled_before, 0);  // the buffers have been used (and, unreserved, grown) already
+  State& state = solver.mutable_state();
+  int densest_before = 0;
+  for (std::int32_t count : state.particle_count.data) densest_before = std::max(densest_before, int(count));
+  // Stack 800 particles on a 4 x 10 x 20 lattice inside cell (2, 2, 2), in the blob.
+  const std::size_t piled = 800;
+  ASSERT_GT(piled, std::size_t(densest_before));
+  for (std::size_t q = 0; q < piled; ++q) {
+    const double at[3] = {double(q % 4) / 4, double(q / 4 % 10) / 10, double(q / 40) / 20};
+    for (int a = 0; a < 3; ++a) state.particles.pos(a)[q] = float((2.0 + 0.05 + 0.9 * at[a]) * state.h);
+  }
+  allocations = 0;
+  counting = true;
+  const StepStats& st = solver.step();
+  counting = false;
+  EXPECT_GE(state.particle_count.at(2, 2, 2), std::int32_t(piled));  // the step saw the stacked cell
+  EXPECT_GT(st.dc_resampled_cells, 0);
+  EXPECT_EQ(allocations.load(), 0);
 }
 
 INSTANTIATE_TEST_SUITE_P(

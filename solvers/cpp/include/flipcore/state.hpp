@@ -51,11 +51,11 @@ struct DensityCorrectionBuffers {
   // Local scope (local_scope.cpp): dilation buffers and the particles it may move.
   std::array<Field<std::uint8_t>, 3> window_scratch;
   std::vector<std::uint32_t> window_particles;
-  // Resampling (resample.cpp): a cell's rows, its sub-cell order and new positions;
-  // kept here so a step that resamples does not allocate once they have grown.
+  // Resampling (resample.cpp): a cell's rows and its sub-cells in random order,
+  // reserved at the start for a cell holding every particle (8 B per particle),
+  // so that no step allocates however dense a cell becomes.
   std::vector<std::uint32_t> resample_rows;
-  std::vector<std::pair<std::uint64_t, std::uint32_t>> resample_order;
-  std::vector<double> resample_placed;
+  std::vector<std::uint32_t> resample_order;
 };
 
 struct State {
