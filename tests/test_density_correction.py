@@ -259,8 +259,13 @@ def test_resampling_is_deterministic_and_off_when_null(solver):
 
 
 @pytest.mark.skipif(CPP_PROBLEM is not None, reason=str(CPP_PROBLEM))
-def test_both_solvers_resample_to_the_same_positions_and_grid_velocities():
-    overrides = [*SMALL_BLOB, *ALWAYS, "transfer.scheme=pic", "advection=euler", "density_correction.tolerance=1e-8",
+@pytest.mark.parametrize("variant", [
+    ["transfer.scheme=pic", "advection=euler"],
+    # FLIP keeps 95 % of the resampled velocity, which near the no-slip walls carries their ramp.
+    ["transfer.scheme=flip", "advection=euler", "boundary.walls=no_slip"],
+], ids=["pic_free_slip", "flip_no_slip"])
+def test_both_solvers_resample_to_the_same_positions_and_grid_velocities(variant):
+    overrides = [*SMALL_BLOB, *ALWAYS, *variant, "density_correction.tolerance=1e-8",
                  "density_correction.max_iterations=2000", "pressure.tolerance=1e-8"]
     case = load_case(CASES / "dense_blob", overrides).case
     particles = seed_particles(case)

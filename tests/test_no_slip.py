@@ -147,6 +147,34 @@ def test_the_schema_default_is_free_slip_everywhere():
     assert front_back.boundary.no_slip_axes == (True, True, False)
 
 
+# --------------------------------------------------------------------------- resampling
+
+
+def test_resampled_particles_take_the_grid_velocity_with_the_wall_ramp_numpy():
+    """Resampling (method.md stage 2) samples the grid as G2P does: within half a cell of a no-slip
+    floor u carries the ramp 2 y / h, and APIC's c_p its gradient. It took the free-slip sample
+    before. (The C++ solver: density_correction_test.cpp, ResampledVelocitiesCarryTheNoSlipWallRamp.)"""
+    from flipbench_numpy.grid import Grid
+    from flipbench_numpy.resample import Resampler
+
+    case = load_case(CASES / "dense_blob", ["domain.cells=[10,10,10]", "boundary.walls=no_slip",
+                                            "transfer.scheme=apic"]).case
+    grid, h = Grid(case), case.cell_size
+    points = np.tile(np.array([[4.5], [0.5], [4.5]]) * h, 40)  # stacked on the centre of floor cell (4, 0, 4)
+    velocities, affine = np.zeros((3, 40)), np.zeros((3, 3, 40))
+    faces = [np.full(shape, 1.0 if axis == 0 else 0.0) for axis, shape in enumerate(grid.face_shapes)]
+    ratio, solve = np.zeros(grid.cells), np.zeros(grid.cells, dtype=bool)
+    ratio[4, 0, 4], solve[4, 0, 4] = 5.0, True
+    assert Resampler(grid, case.seed, 1, case.density_correction.resample_above)(
+        points, velocities, affine, faces, ratio, solve) == 1
+    y, z = points[1] / h, points[2] / h
+    assert (z > 3).all() and (y < 0.5).any()  # only the floor's ramp applies, and to some particles
+    ramp = np.minimum(1.0, 2.0 * y)
+    np.testing.assert_allclose(velocities[0], ramp, rtol=0, atol=1e-12)
+    assert not velocities[1:].any()
+    np.testing.assert_allclose(affine[0, 1], np.where(ramp < 1, 2.0 / h, 0.0), rtol=0, atol=1e-9)
+
+
 # --------------------------------------------------------------------------- cross-solver
 
 TIGHT = ["pressure.tolerance=1e-8", "pressure.max_iterations=2000",

@@ -3,9 +3,10 @@
 // spot, which no displacement field can separate; its particles are re-placed
 // one per sub-cell of a k x k x k sub-lattice of the cell (k^3 >= N_i),
 // jittered, shifted so the cell's centre of mass does not move, and take the
-// grid velocity there. The random numbers come from a
-// counter-based hash of (case seed, step, cell, rank), so both solvers and any
-// thread count give the same positions. Particles are never added or removed.
+// grid velocity there as G2P samples it (no-slip walls' ramp included). The
+// random numbers come from a counter-based hash of (case seed, step, cell,
+// rank), so both solvers and any thread count give the same positions.
+// Particles are never added or removed.
 #include <algorithm>
 #include <cstdint>
 #include <utility>
@@ -14,6 +15,7 @@
 #include "flipcore/stages.hpp"
 #include "internal.hpp"
 #include "interpolation.hpp"
+#include "walls.hpp"
 
 namespace flipcore {
 namespace {
@@ -42,13 +44,25 @@ std::pair<std::uint32_t, std::uint32_t> cell_rows(const State& s, const int c[3]
   return {s.sort.bucket_start[key], s.sort.bucket_start[key + 1]};
 }
 
+// The grid velocity (and APIC's c_p) at x as G2P samples it, with the no-slip
+// domain walls' ramp (walls.hpp).
 void sample_velocity(const State& s, const float x[3], float v[3], float affine[3][3]) {
   const Stencil st = make_stencil(x, s.inv_h, s.cells);
+  const bool walls = has_no_slip_walls(s.config);
+  float w[3] = {1.0f, 1.0f, 1.0f}, dw[9] = {};
+  if (walls) {
+    tangential_wall_factors(s, x, w);
+    if (affine) tangential_wall_factor_gradient(s, x, dw);
+  }
   for (int a = 0; a < 3; ++a) {
     const Corners c = corners(s.velocity[a].dims, st.along(a, 0), st.along(a, 1), st.along(a, 2));
     const CornerValues n = load_corners(s.velocity[a].data.data(), c);
-    v[a] = interpolate(n, c);
-    if (affine) interpolant_gradient(n, c, s.inv_h, affine[a]);
+    const float free_slip = interpolate(n, c);
+    v[a] = free_slip * w[a];
+    if (!affine) continue;
+    interpolant_gradient(n, c, s.inv_h, affine[a]);
+    if (walls)  // the gradient of w I(u): w grad I(u) + I(u) grad w
+      for (int b = 0; b < 3; ++b) affine[a][b] = affine[a][b] * w[a] + free_slip * dw[3 * a + b];
   }
 }
 

@@ -52,6 +52,46 @@ TEST(DensityCorrection, LocalScopeSolvesOnlyTheWindowAroundTheBlob) {
   EXPECT_LT(st.stats.dc_solve_cells, fluid / 2);
 }
 
+// Resampled particles take the grid velocity as G2P samples it: within half a
+// cell of a no-slip wall the tangential components carry the wall's ramp, and
+// APIC's c_p its gradient (walls.hpp). Before, they took the free-slip sample.
+TEST(DensityCorrection, ResampledVelocitiesCarryTheNoSlipWallRamp) {
+  testing::Scene s = testing::make_scene(10, 10, 10, 0.1);
+  s.config.transfer = Transfer::apic;
+  s.config.no_slip_walls = {true, true, true};
+  s.config.density_correction_on = true;
+  s.config.density_correction.mode = DensityMode::always;
+  const double h = s.config.h;
+  for (int q = 0; q < 40; ++q)  // stacked on the centre of floor cell (4, 0, 4)
+    for (double x : {4.5 * h, 0.5 * h, 4.5 * h}) {
+      s.positions.push_back(float(x));
+      s.velocities.push_back(0.0f);
+    }
+  Solver solver = s.solver();
+  solver.run_stage(Stage::density_estimate);  // sorts the particles by cell
+  State& st = solver.mutable_state();
+  ASSERT_GT(double(st.density.at(4, 0, 4)), s.config.density_correction.resample_above);
+  std::fill(st.dc->solve_cell.data.begin(), st.dc->solve_cell.data.end(), std::uint8_t{0});
+  st.dc->solve_cell.at(4, 0, 4) = 1;
+  std::fill(st.velocity[0].data.begin(), st.velocity[0].data.end(), 1.0f);  // u = 1 m/s everywhere
+  for (int a : {1, 2}) std::fill(st.velocity[a].data.begin(), st.velocity[a].data.end(), 0.0f);
+  ASSERT_EQ(resample_degenerate_cells(st), 1);
+  const Particles& p = st.particles;
+  int near_floor = 0;
+  for (std::size_t q = 0; q < p.count; ++q) {
+    const double y = p.pos(1)[q] / h, z = p.pos(2)[q] / h;
+    ASSERT_GT(z, 3.0);  // far from the z walls: only the floor's ramp applies
+    const double ramp = std::min(1.0, 2.0 * y);
+    near_floor += ramp < 1.0;
+    EXPECT_NEAR(p.vel(0)[q], ramp, 1e-6) << "y/h = " << y;
+    EXPECT_EQ(p.vel(1)[q], 0.0f);
+    EXPECT_EQ(p.vel(2)[q], 0.0f);
+    EXPECT_NEAR(p.c(0, 1)[q], ramp < 1.0 ? 2.0 / h : 0.0, 1e-4) << "y/h = " << y;  // d(u ramp)/dy
+    EXPECT_EQ(p.c(0, 0)[q], 0.0f);
+  }
+  EXPECT_GT(near_floor, 0);  // some particles were re-placed within half a cell of the floor
+}
+
 TEST(DensityCorrection, VelocitiesAreNotChanged) {
   testing::Scene s = testing::make_scene(8, 8, 8, 0.1);
   s.config.density_correction_on = true;

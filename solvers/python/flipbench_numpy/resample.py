@@ -5,7 +5,8 @@ no displacement field separates. Its N_i particles are re-placed one per
 sub-cell of a k x k x k sub-lattice of the cell (the smallest k with
 k^3 >= N_i), in a random order of the sub-cells, jittered by half a sub-cell,
 shifted so that the cell's centre of mass does not move (a falling cloud is
-not lifted back to the cell centre), and take the grid velocity there (APIC: its gradient too). The random numbers
+not lifted back to the cell centre), and take the grid velocity there as G2P
+samples it, no-slip walls' ramp included (APIC: its gradient too). The random numbers
 are a counter-based hash (splitmix64's finalizer) of the case seed, the step,
 the cell and the particle's rank by input index, so the C++ solver gets the
 same positions. Particles are never added or removed.
@@ -18,6 +19,7 @@ import numpy as np
 from .advection import keep_inside
 from .grid import flatten
 from .transfer import Sampler, apic_affine, interpolate
+from .walls import ramped_affine, tangential_factors
 
 SUBCELL_JITTER = 0.5  # jitter amplitude [fraction of a sub-cell]
 _GOLDEN, _M1, _M2 = np.uint64(0x9E3779B97F4A7C15), np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
@@ -85,7 +87,10 @@ class Resampler:
         keep_inside(grid, moved, velocities=None)
         points[:, rows] = moved
         stencils = Sampler(moved, grid).faces()
-        velocities[:, rows] = interpolate(stencils, faces)
+        factors = tangential_factors(grid, moved)  # as G2P: no-slip domain walls ramp the sample
+        velocities[:, rows] = interpolate(stencils, faces, factors)
         if affine is not None:
-            affine[:, :, rows] = apic_affine(stencils, faces)
+            c = apic_affine(stencils, faces)
+            affine[:, :, rows] = c if factors is None else ramped_affine(c, interpolate(stencils, faces), factors,
+                                                                          grid, moved)
         return len(degenerate)

@@ -180,10 +180,9 @@ class NumpySolver:
             factors)
         if self._c is not None:
             self._c = transfer.apic_affine(self._sampler(ctx).faces(), self._faces)
-            if factors is not None:  # grad(w I(u)) = w grad I(u) + I(u) grad w
+            if factors is not None:
                 free_slip = transfer.interpolate(self._sampler(ctx).faces(), self._faces)
-                self._c = (self._c * factors[:, None, :]
-                           + free_slip[:, None, :] * walls.tangential_factor_gradient(self.grid, self._x))
+                self._c = walls.ramped_affine(self._c, free_slip, factors, self.grid, self._x)
         self._v = new_v
 
     def _advect(self, ctx: StepContext) -> None:

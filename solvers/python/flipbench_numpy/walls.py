@@ -52,6 +52,12 @@ def tangential_factor_gradient(grid, points: np.ndarray) -> np.ndarray:
     return gradient
 
 
+def ramped_affine(affine: np.ndarray, free_slip: np.ndarray, factors: np.ndarray, grid,
+                  points: np.ndarray) -> np.ndarray:
+    """APIC's (3, 3, N) c_p of the ramped sample w I(u): w grad I(u) + I(u) grad w."""
+    return affine * factors[:, None, :] + free_slip[:, None, :] * tangential_factor_gradient(grid, points)
+
+
 def _shifted(values: np.ndarray, axis: int, step: int, fill) -> np.ndarray:
     """values[i - step] along `axis` (fill beyond the array): the neighbour on the -step side."""
     out = np.full_like(values, fill)
