@@ -6,48 +6,30 @@ kill, every file under its final name must parse completely (CSV, JSON,
 VTU, VTI, PVD, and every file the PVD names must exist); temporary
 leftovers (`.NAME.tmp-*`) are allowed. A re-run then completes: `run` with
 --overwrite, `sweep` by resuming from its cache.
+
+The kills land where they do the most harm, held there by the pause points
+of flipbench.fault_points (tests/cli_processes.py): an output appended to
+the tables but not yet committed by summary.json, a file written under its
+temporary name but not yet renamed, a sweep with one point cached and three
+not.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from cli_processes import kill_9, start, wait_paused
 from flipbench import output
 
 ROOT = Path(__file__).resolve().parents[1]
 DAM = ROOT / "cases" / "dam_break_2d"
 SMALL_DAM = ["--set", "domain.refine=0.25", "--set", "time.end=0.4"]  # 40x40x1 cells, 200 steps
 TINY = ROOT / "cases" / "stress" / "tiny_grid"
-
-
-def _start(args: list[str], cwd: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "flipbench.cli", *args], cwd=cwd,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-
-
-def _kill_when(process: subprocess.Popen, ready, timeout: float = 120.0) -> None:
-    """SIGKILL `process` as soon as `ready()` is true; fail if it finishes or times out first."""
-    deadline = time.monotonic() + timeout
-    while not ready():
-        if process.poll() is not None:
-            pytest.fail(f"the process ended (exit {process.returncode}) before it could be killed: "
-                        f"{process.stderr.read()[-2000:]}")
-        if time.monotonic() > deadline:
-            process.kill()
-            pytest.fail("the process never reached the point where it was to be killed")
-        time.sleep(0.01)
-    os.kill(process.pid, signal.SIGKILL)
-    process.wait(timeout=30)
-    process.stderr.close()
-    assert process.returncode == -signal.SIGKILL
 
 
 def _rows(path: Path) -> int:
@@ -96,11 +78,15 @@ def _assert_every_final_file_parses(root: Path) -> int:
 @pytest.mark.parametrize("solver, rows", [("python", 2), ("cpp", 5)])
 def test_sigkill_during_run_leaves_only_complete_files_and_a_rerun_completes(tmp_path, solver, rows):
     args = ["run", str(DAM), "--solver", solver, "--out", "out", *SMALL_DAM, "--threads", "1"]
-    folder = tmp_path / "out" / "dam_break_2d" / solver
-    _kill_when(_start(args, tmp_path), lambda: _rows(folder / "metrics.csv") >= rows)
+    folder, markers = tmp_path / "out" / "dam_break_2d" / solver, tmp_path / "markers"
+    markers.mkdir()
+    process = start(args, tmp_path, pause="uncommitted", markers=markers, skip=rows)
+    wait_paused(process, markers, "uncommitted")  # output `rows` is in the tables, not in summary.json
+    kill_9(process)
+    assert _rows(folder / "metrics.csv") == rows + 1
     assert _assert_every_final_file_parses(folder) >= 3
     summary = json.loads((folder / "summary.json").read_text())
-    assert summary["status"] == "running", "the run was meant to be killed before its end"
+    assert summary["status"] == "running" and summary["outputs"] == rows
     from flipbench import run_folder  # every table ends at the output summary.json committed
 
     metrics = run_folder.read_table(folder, "metrics.csv", summary)
@@ -118,10 +104,29 @@ def test_sigkill_during_run_leaves_only_complete_files_and_a_rerun_completes(tmp
     assert not [p.name for p in folder.iterdir() if p.name.startswith(".")], "--overwrite starts clean"
 
 
+def test_sigkill_between_a_files_write_and_its_rename_leaves_only_whole_files(tmp_path):
+    args = ["run", str(DAM), "--solver", "python", "--out", "out", *SMALL_DAM]
+    folder, markers = tmp_path / "out" / "dam_break_2d" / "python", tmp_path / "markers"
+    markers.mkdir()
+    process = start(args, tmp_path, pause="rename", markers=markers, skip=12)  # a few outputs in
+    wait_paused(process, markers, "rename")
+    kill_9(process)
+    (leftover,) = [p.name for p in folder.iterdir() if ".tmp-" in p.name]  # the file killed before its rename
+    final = folder / leftover[1:leftover.index(".tmp-")]
+    assert _assert_every_final_file_parses(folder) >= 3
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["status"] == "running" and summary["outputs"] >= 1
+    print(f"killed before renaming {leftover} to {final.name} ({'the previous version stays' if final.exists() else 'new'})")
+
+
 def test_rerun_without_overwrite_refuses_to_touch_a_killed_run(tmp_path):
     args = ["run", str(DAM), "--solver", "python", "--out", "out", *SMALL_DAM]
     folder = tmp_path / "out" / "dam_break_2d" / "python"
-    _kill_when(_start(args, tmp_path), lambda: _rows(folder / "metrics.csv") >= 1)
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    process = start(args, tmp_path, pause="uncommitted", markers=markers, skip=1)
+    wait_paused(process, markers, "uncommitted")
+    kill_9(process)
     before = {p.name: p.stat().st_mtime_ns for p in folder.iterdir()}
     refused = subprocess.run([sys.executable, "-m", "flipbench.cli", *args], check=False, cwd=tmp_path,
                              capture_output=True, text=True, timeout=120)
@@ -153,8 +158,13 @@ def test_sigkill_during_sweep_keeps_finished_points_and_a_rerun_resumes(tmp_path
     def finished() -> int:
         return len([p for p in points.glob("*.json")]) if points.is_dir() else 0
 
-    _kill_when(_start(args, tmp_path), lambda: finished() >= 1)
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    process = start(args, tmp_path, pause="point_stored", markers=markers)
+    wait_paused(process, markers, "point_stored")  # the first point is cached, three are not
+    kill_9(process)
     kept = finished()
+    assert kept == 1
     assert _assert_every_final_file_parses(tmp_path / "out") >= kept
     done = subprocess.run([sys.executable, "-m", "flipbench.cli", *args], check=False, cwd=tmp_path,
                           capture_output=True, text=True, timeout=300)

@@ -1,28 +1,32 @@
 """Nothing mixed, nothing half-deleted: real `flipbench run` processes racing and killed (issue 17
 points 1-3). Slow (tens of processes): the `robustness` tier (tox -e robustness).
 
-- 10 racing pairs: two runs of different seeds into one folder, both with --overwrite. Exactly
-  one may write it; the other exits 2 ("in use by pid N") or, if it started after the first
-  ended, replaces it whole. The folder is then one complete run, the case of a winner.
-- 10 kill -9 during --overwrite of a 400-file run (half as soon as the old run is renamed aside
-  for its delete, half once the new run writes): the folder's name then holds the old run
-  complete, nothing, or the new run consistent up to its last committed output; never a
-  half-deleted old run.
+Each test holds the processes at a pause point of flipbench.fault_points
+(tests/cli_processes.py), so the situation it tests is known to have arisen:
+
+- 10 racing pairs: two runs of different seeds into one folder, both with --overwrite, both held
+  at the lock until both are there, then released together. Exactly one may write it; the
+  other exits 2 ("in use by pid N") or, if it got the lock after the first ended, replaces it
+  whole. The folder is then one complete run, the case of a winner.
+- a run holding the folder: a second writer is refused, naming the holder's pid.
+- 10 kill -9 during --overwrite of a 400-file run: half with the old run renamed aside and half
+  of it deleted (the delete cut short), half with the new run's output appended to its tables
+  but not yet committed by summary.json. The folder's name then holds nothing, or the new run
+  consistent up to its last committed output; never a half-deleted old run.
+- the aside leftover of a killed delete goes at the next claim of the folder.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from cli_processes import kill_9, start, wait_paused
 from flipbench import output, run_folder
 
 pytestmark = pytest.mark.robustness
@@ -33,21 +37,30 @@ DAM = ROOT / "cases" / "dam_break_2d"
 PAIRS = KILLS = 10
 
 
-def _start(args: list[str], cwd: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "flipbench.cli", *args], cwd=cwd, text=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-
-
 def _seed_of(folder: Path) -> int:
     return json.loads((folder / "case.json").read_text())["seed"]
+
+
+def _run_tiny(tmp_path: Path, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "flipbench.cli", "run", str(TINY), "--solver", "python",
+                           "--out", "out", *extra], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                          check=False)
 
 
 def test_racing_pairs_never_mix_a_folder(tmp_path):
     folder = tmp_path / "out" / "stress_tiny_grid" / "python"
     outcomes = {"one_refused_in_use": 0, "sequential_overwrite": 0, "mixed": 0}
+    raced = 0
     for pair in range(PAIRS):
-        procs = {seed: _start(["run", str(TINY), "--solver", "python", "--out", "out", "--overwrite",
-                               "--set", f"seed={seed}"], tmp_path) for seed in (2 * pair + 1, 2 * pair + 2)}
+        markers = tmp_path / f"pair{pair}"
+        markers.mkdir()
+        procs = {seed: start(["run", str(TINY), "--solver", "python", "--out", "out", "--overwrite",
+                              "--set", f"seed={seed}"], tmp_path, pause="claim", markers=markers)
+                 for seed in (2 * pair + 1, 2 * pair + 2)}
+        held = [wait_paused(proc, markers, "claim") for proc in procs.values()]
+        raced += 1  # both are alive and at the lock at once: they overlap
+        for marker in held:
+            marker.unlink()  # released together, they race for the lock
         codes, errors = {}, {}
         for seed, proc in procs.items():
             _, errors[seed] = proc.communicate(timeout=300)
@@ -69,15 +82,28 @@ def test_racing_pairs_never_mix_a_folder(tmp_path):
             outcomes["one_refused_in_use"] += 1
         else:
             outcomes["sequential_overwrite"] += 1
-    print(f"racing pairs: {outcomes}")
+    print(f"racing pairs (all {raced} held at the lock together, then released): {outcomes}")
+    assert raced == PAIRS
     assert outcomes["mixed"] == 0 and sum(outcomes.values()) == PAIRS
+
+
+def test_a_second_writer_is_refused_while_the_first_holds_the_folder(tmp_path):
+    folder = tmp_path / "out" / "stress_tiny_grid" / "python"
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    first = start(["run", str(TINY), "--solver", "python", "--out", "out", "--set", "seed=3"], tmp_path,
+                  pause="claimed", markers=markers)
+    held = wait_paused(first, markers, "claimed")  # it holds the lock and has not written yet
+    second = _run_tiny(tmp_path, "--overwrite", "--set", "seed=4")
+    assert second.returncode == 2 and f"in use by pid {first.pid}" in second.stderr, second.stderr[-2000:]
+    held.unlink()
+    _, err = first.communicate(timeout=300)
+    assert first.returncode in (0, 1), err[-2000:]
+    assert _seed_of(run_folder.inspect(folder).folder) == 3
 
 
 def _consistent_new_run(folder: Path) -> bool:
     """A (killed) run whose files agree with its summary.json's commit."""
-    if not (folder / "summary.json").is_file():  # killed before its first commit: nothing claimed
-        return all(p.name in ("case.json", "metrics.csv", "steps.csv", "density_histogram.csv")
-                   or p.name.startswith(".") for p in folder.iterdir())
     summary = json.loads((folder / "summary.json").read_text())
     metrics = run_folder.read_table(folder, "metrics.csv", summary)
     steps = run_folder.read_table(folder, "steps.csv", summary)
@@ -105,28 +131,31 @@ def test_kill_during_overwrite_never_leaves_a_half_deleted_run(tmp_path):
     assert made.returncode in (0, 1), made.stderr[-2000:]
     old = base / "dam_break_2d" / "python"
     assert len(list(old.iterdir())) > 400
-    counts = {"during_delete": 0, "after_delete": 0, "old_intact": 0, "empty_or_absent": 0,
+    counts = {"killed_in_delete": 0, "killed_before_commit": 0, "empty_or_absent": 0, "old_intact": 0,
               "new_consistent": 0, "half_deleted": 0, "mixed": 0}
     for kill in range(KILLS):
-        out = tmp_path / f"k{kill}"
+        out, markers = tmp_path / f"k{kill}", tmp_path / f"m{kill}"
+        markers.mkdir()
         target = out / "dam_break_2d" / "python"
         shutil.copytree(old, target)
-        proc = _start(["run", str(DAM), "--solver", "python", "--out", str(out), "--overwrite",
-                       "--set", "seed=5", *sets], tmp_path)
-        deadline = time.monotonic() + 60
-        aside = None
-        while time.monotonic() < deadline and proc.poll() is None:
-            if kill % 2 == 0:  # even kills: as soon as the old run is renamed aside (in its delete)
-                aside = next(target.parent.glob(".python.old-*"), None)
-                if aside is not None:
-                    break
-            elif _seed_of_or_none(target) == 5 and (target / "steps.csv").is_file():
-                break  # odd kills: once the new run is writing
-            time.sleep(0.0005)
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-        proc.stderr.close()
-        counts["during_delete" if aside is not None else "after_delete"] += 1
+        in_delete = kill % 2 == 0
+        point = "aside" if in_delete else "uncommitted"
+        proc = start(["run", str(DAM), "--solver", "python", "--out", str(out), "--overwrite",
+                      "--set", "seed=5", *sets], tmp_path, pause=point, markers=markers,
+                     skip=0 if in_delete else kill // 2)
+        wait_paused(proc, markers, point)
+        if in_delete:  # the old run is renamed aside; delete half of it, as a kill inside rmtree would
+            (aside,) = target.parent.glob(".python.old-*")
+            assert not target.exists() and len(list(aside.iterdir())) > 400
+            for path in sorted(aside.iterdir())[::2]:
+                path.unlink()
+            counts["killed_in_delete"] += 1
+        else:  # output kill // 2 of the new run is in its tables, not yet in summary.json
+            summary = json.loads((target / "summary.json").read_text())
+            assert _seed_of(target) == 5 and summary["outputs"] == kill // 2
+            assert len(pd.read_csv(target / "metrics.csv")) == summary["outputs"] + 1
+            counts["killed_before_commit"] += 1
+        kill_9(proc)
         if not target.exists() or not any(target.iterdir()):
             counts["empty_or_absent"] += 1
         elif _half_deleted(target):
@@ -138,7 +167,10 @@ def test_kill_during_overwrite_never_leaves_a_half_deleted_run(tmp_path):
         else:
             counts["mixed"] += 1
     print(f"kills during --overwrite: {counts}")
+    assert counts["killed_in_delete"] == counts["killed_before_commit"] == KILLS // 2
     assert counts["half_deleted"] == counts["mixed"] == 0
+    # A kill in the delete leaves the name empty; one before a commit, the new run up to its last commit.
+    assert counts["empty_or_absent"] == counts["new_consistent"] == KILLS // 2
 
 
 def _complete(folder: Path) -> bool:
@@ -156,13 +188,20 @@ def _seed_of_or_none(folder: Path) -> int | None:
         return None
 
 
-def test_after_kills_the_next_overwrite_starts_clean(tmp_path):
-    """The aside leftovers of killed deletes go at the next claim of the folder."""
-    folder = tmp_path / "stress_tiny_grid" / "python"
-    (folder.parent / ".python.old-1-dead").mkdir(parents=True)
-    (folder.parent / ".python.old-1-dead" / "metrics.csv").write_text("time\n")
-    done = subprocess.run([sys.executable, "-m", "flipbench.cli", "run", str(TINY), "--solver", "python",
-                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=300, check=False)
+def test_after_a_kill_in_the_delete_the_next_overwrite_starts_clean(tmp_path):
+    """The aside leftover of a delete killed for real goes at the next claim of the folder."""
+    folder = tmp_path / "out" / "stress_tiny_grid" / "python"
+    first = _run_tiny(tmp_path)
+    assert first.returncode in (0, 1), first.stderr[-2000:]
+    markers = tmp_path / "markers"
+    markers.mkdir()
+    proc = start(["run", str(TINY), "--solver", "python", "--out", "out", "--overwrite"], tmp_path,
+                 pause="aside", markers=markers)
+    wait_paused(proc, markers, "aside")
+    kill_9(proc)
+    (leftover,) = folder.parent.glob(".python.old-*")
+    assert (leftover / "summary.json").is_file() and not folder.exists()
+    done = _run_tiny(tmp_path)
     assert done.returncode in (0, 1), done.stderr[-2000:]
     assert sorted(p.name for p in folder.parent.iterdir()) == [".python.lock", "python"]
     assert len(pd.read_csv(folder / "metrics.csv")) == run_folder.inspect(folder).summary["outputs"]

@@ -132,9 +132,17 @@ def _targets(p: dict, work: Path) -> list[tuple[str, Path, list[str]]]:
 
 
 def test_every_verb_on_every_corrupted_file_exits_0_1_or_2_in_one_line(pristine, tmp_path, capsys):
-    bad, counts = [], {0: 0, 1: 0, 2: 0}
+    """Also: each verb really reads each file it is scanned on, i.e. some corruption of it changes
+    the verb's exit code or message from the pristine call's (a file it never read would pass
+    every corruption untested)."""
+    bad, counts, unread = [], {0: 0, 1: 0, 2: 0}, []
     labels = [label for label, _, _ in _targets(pristine, tmp_path / "probe")]
     for index, label in enumerate(labels):
+        work = tmp_path / f"w{index}_pristine"
+        _, _, args = _targets(pristine, work)[index]
+        pristine_outcome = _call(args, capsys)
+        shutil.rmtree(work, ignore_errors=True)
+        changed = 0
         for how in CORRUPTIONS:
             work = tmp_path / f"w{index}_{how}"
             _, target, args = _targets(pristine, work)[index]
@@ -144,6 +152,12 @@ def test_every_verb_on_every_corrupted_file_exits_0_1_or_2_in_one_line(pristine,
                 bad.append(f"{label} {how}: exit {code}: {err.strip()[-300:]}")
             else:
                 counts[code] += 1
+            changed += (code, err.replace(str(work), "")) != (pristine_outcome[0],
+                                                              pristine_outcome[1].replace(str(work), ""))
             shutil.rmtree(work, ignore_errors=True)
-    print(f"corrupted-file scan: {sum(counts.values())} calls fine {counts}, {len(bad)} bad")
+        if not changed:
+            unread.append(label)
+    print(f"corrupted-file scan: {sum(counts.values())} calls fine {counts}, {len(bad)} bad, "
+          f"{len(labels) - len(unread)} of {len(labels)} files shown to be read")
     assert not bad, "\n".join(bad)
+    assert not unread, f"no corruption changed the outcome, so these files are never read: {unread}"

@@ -94,8 +94,14 @@ def test_a_signal_ends_a_run_as_interrupted_within_10_s(tmp_path, signum, why, s
     while not (folder / "metrics.csv").is_file() or len((folder / "metrics.csv").read_text().splitlines()) < 3:
         assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()[-2000:]
         time.sleep(0.05)
+    running = json.loads((folder / "summary.json").read_text())
+    assert running["status"] == "running" and running["sim_time"] < 5  # the signal lands mid-run
+    sent = time.monotonic()
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=WALL_LIMIT_S)
+    took = time.monotonic() - sent
     assert proc.returncode == 2 and "Traceback" not in err, err[-2000:]
+    assert took < 10, took
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["status"] == "interrupted" and why.split()[0].lower() in summary["error"].lower()
+    assert summary["sim_time"] < 5  # it stopped the run: the case runs to 5 s

@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from .fault_points import pause
+
 # --------------------------------------------------------------------------- atomic writes
 
 
@@ -36,6 +38,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
+        pause("rename")  # written in full under the temporary name, not yet under its own
         os.replace(tmp, final)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -38,6 +38,7 @@ from typing import Any
 import pandas as pd
 
 from . import output
+from .fault_points import pause
 
 #: How long a writer retries a lock that a reader's probe may hold for a moment.
 LOCK_RETRY_S = 0.5
@@ -131,6 +132,7 @@ def claim(folder: str | os.PathLike, overwrite: bool = False) -> RunFolderLock:
     not `overwrite`) or RunFolderError (not a folder, a link, not writable).
     """
     folder = Path(folder)
+    pause("claim")  # the tests line two writers up here, then race them for the lock
     try:
         if folder.is_symlink():
             raise RunFolderError(f"{folder} is a symbolic link; give --out a real folder")
@@ -149,6 +151,7 @@ def claim(folder: str | os.PathLike, overwrite: bool = False) -> RunFolderLock:
                 raise RunFolderExists(f"{folder} already holds a run (pass --overwrite to replace it)")
             aside = folder.parent / f".{folder.name}.old-{os.getpid()}-{secrets.token_hex(4)}"
             os.rename(folder, aside)  # atomic: the name now holds nothing, never half a run
+            pause("aside")  # a kill from here on leaves a (half-)deleted aside, not a half-deleted run
             shutil.rmtree(aside, ignore_errors=True)
         folder.mkdir(exist_ok=True)
     except BaseException as exc:
@@ -156,6 +159,7 @@ def claim(folder: str | os.PathLike, overwrite: bool = False) -> RunFolderLock:
         if isinstance(exc, OSError):
             raise RunFolderError(f"cannot prepare the run folder {folder}: {os_reason(exc)}") from None
         raise
+    pause("claimed")  # the lock is held: a second writer must be refused now
     return lock
 
 

@@ -31,6 +31,7 @@ from . import checks as checks_mod
 from . import metrics, output, provenance
 from . import run_folder as run_folder_mod
 from .cases import LoadedCase, memory_problem
+from .fault_points import pause
 from .schema import Case
 from .seeding import seed_particles
 from .simulation import Simulation, Step
@@ -154,6 +155,7 @@ class RunFolderWriter:
         self.histogram_csv.append(histogram)
         self.metrics_csv.append([row])
         self.series.write()
+        pause("uncommitted")  # the output's rows are in the tables, summary.json does not count them yet
         self.write_summary("running", [], None)  # the commit; a killed run still has a readable one
 
     def flush_steps(self) -> None:

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from . import output
 from .cases import load_case
+from .fault_points import pause
 from .solver_api import solver_version
 from .sweep_file import Point
 
@@ -76,6 +77,7 @@ def store_result(out: Path, planned: PlannedPoint, result: dict) -> dict:
     record = {"key": planned.key, "case_hash": planned.case_hash, "solver_version": planned.solver_version,
               "point": asdict(planned.point), "result": result}
     output.write_json(_cache_file(out, planned.key), record)
+    pause("point_stored")  # the tests kill a sweep here: this point is cached, later ones are not
     return record
 
 
