@@ -18,9 +18,9 @@ from flipbench.solver_api import OPTIONAL_STAGES, STAGES, StepStats
 from flipbench.vocabulary import ALL_STAGES, STEP_STATS_KEYS
 
 
-@pytest.fixture(scope="module")
-def small_case():
-    return load_case(DAM_BREAK_2D, SMALL_DAM).case
+@pytest.fixture
+def small_case(small_dam):
+    return small_dam.case
 
 
 @pytest.fixture

@@ -20,8 +20,6 @@ resampling, no diagnostics):
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -29,12 +27,9 @@ from flipbench import metrics, runner
 from flipbench.cases import load_case
 from flipbench.seeding import Particles, seed_particles, wall_margin
 from flipbench.solver_api import make_solver
+from scenes import CASES, NEEDS_CPP, SMALL_BLOB, SOLVERS, at_rest, input_order, lattice_points
 
-CASES = Path(__file__).resolve().parents[1] / "cases"
-CPP_PROBLEM = runner.solver_problem("cpp")
-SOLVERS = ["python", pytest.param("cpp", marks=pytest.mark.skipif(CPP_PROBLEM is not None, reason=str(CPP_PROBLEM)))]
 ALWAYS = ["density_correction.mode=always", "effects=[gravity, pressure, density_correction]"]
-SMALL_BLOB = ["domain.cells=[10,10,10]", "time.dt_max=0.002"]
 
 
 def build(solver: str, name: str, overrides=(), particles: Particles | None = None):
@@ -67,14 +62,11 @@ def test_packed_blob_never_gets_denser_than_it_started(solver):
 
 def _box_with_thin_cell(case, ppc_axis: int, thin_cell: tuple[int, int, int]) -> Particles:
     """A full closed box on a lattice, with half the particles of one interior cell removed."""
-    h = case.cell_size
-    axes = [(np.arange(n * ppc_axis) + 0.5) * h / ppc_axis for n in case.cells]
-    x = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    cell = np.floor(x / h).astype(int)
+    x = lattice_points(case, ppc_axis)
+    cell = np.floor(x / case.cell_size).astype(int)
     inside = np.all(cell == np.asarray(thin_cell), axis=1)
     drop = np.flatnonzero(inside)[::2]
-    x = np.delete(x, drop, axis=0)
-    return Particles(positions=x.astype(np.float32), velocities=np.zeros_like(x, dtype=np.float32))
+    return at_rest(np.delete(x, drop, axis=0))
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -118,10 +110,9 @@ def _corner_layer(ppc_axis: tuple[int, int, int], ppc: int, obstacle: bool):
                                                   "fluid=[{box: {min: [0, 0, 0], max: [0.04, 0.03, 0.06]}}]",
                                                   f"particles_per_cell={ppc}", obstacles]).case
     h = case.cell_size
-    axes = [(np.arange(n * m) + 0.5) * h / m for n, m in zip(case.cells, ppc_axis)]
-    x = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    x = lattice_points(case, ppc_axis)
     x = x[(x[:, 1] < 3 * h) & (x[:, 0] < (4 if obstacle else 6) * h)]
-    return case, Particles(positions=x.astype(np.float32), velocities=np.zeros_like(x, dtype=np.float32))
+    return case, at_rest(x)
 
 
 LATTICES = {8: (2, 2, 2), 27: (3, 3, 3)}  # the rest lattices the ghost density continues into solids
@@ -220,9 +211,7 @@ def test_particles_keep_half_a_spacing_from_walls_and_obstacle_faces(solver):
 
 def _stacked_cell(case, count: int) -> Particles:
     """`count` particles on the centre of cell (4, 4, 4), the rest of the domain empty."""
-    h = case.cell_size
-    x = np.full((count, 3), 4.5 * h)
-    return Particles(positions=x.astype(np.float32), velocities=np.zeros_like(x, dtype=np.float32))
+    return at_rest(np.full((count, 3), 4.5 * case.cell_size))
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -258,7 +247,7 @@ def test_resampling_is_deterministic_and_off_when_null(solver):
     assert np.ptp(x_off, axis=0).max() < 1e-6  # without resampling no displacement field separates them
 
 
-@pytest.mark.skipif(CPP_PROBLEM is not None, reason=str(CPP_PROBLEM))
+@NEEDS_CPP
 @pytest.mark.parametrize("variant", [
     ["transfer.scheme=pic", "advection=euler"],
     # FLIP keeps 95 % of the resampled velocity, which near the no-slip walls carries their ramp.
@@ -276,9 +265,8 @@ def test_both_solvers_resample_to_the_same_positions_and_grid_velocities(variant
         assert stats[0]["dc_resampled_cells"] == stats[1]["dc_resampled_cells"]
         resampled += stats[0]["dc_resampled_cells"]
     assert resampled > 0  # the packed blob is above resample_above: the comparison covers resampling
-    order = [np.argsort(np.asarray(s.particle_ids)) for s in solvers]
-    x = [np.asarray(s.positions, dtype=np.float64)[o] for s, o in zip(solvers, order)]
-    v = [np.asarray(s.velocities, dtype=np.float64)[o] for s, o in zip(solvers, order)]
+    x = [input_order(s, s.positions) for s in solvers]
+    v = [input_order(s, s.velocities) for s in solvers]
     assert np.abs(x[0] - x[1]).max() <= 1e-4 * max(case.domain.size)
     assert np.abs(v[0] - v[1]).max() <= 1e-4 * max(np.abs(v[1]).max(), 1e-12)  # as the cross-solver tests
 

@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from flipbench import metrics, runner
+from flipbench import metrics
 from flipbench.cases import load_case
 from flipbench.seeding import seed_particles
 from flipbench.solver_api import make_solver
+from scenes import NEEDS_CPP, SOLVERS, input_order
 
 BLOB = Path(__file__).resolve().parents[1] / "cases" / "small_blob"
 #: 24 x 16 x 2 cells of 2 cm: a 6-cell pool, a 2 x 2 x 2-cell blob 4 cells above it.
@@ -25,8 +26,6 @@ SMALL = ["domain.refine=0.5", "density_correction.tolerance=1e-10", "density_cor
          "pressure.tolerance=1e-8", "pressure.max_iterations=2000"]
 #: the blob lowered into the pool's surface: one component.
 TOUCHING = ["fluid.1.box={min: [0.22, 0.10, 0], max: [0.26, 0.14, 0.04]}"]
-CPP_PROBLEM = runner.solver_problem("cpp")
-SOLVERS = ["python", pytest.param("cpp", marks=pytest.mark.skipif(CPP_PROBLEM is not None, reason=str(CPP_PROBLEM)))]
 
 
 def dilate(cells: np.ndarray, margin: int) -> np.ndarray:
@@ -44,8 +43,7 @@ def _step(solver_name: str, scope: str, extra=()):
     particles = seed_particles(case)
     solver = make_solver(solver_name, case, particles)
     stats = solver.step()
-    order = np.argsort(np.asarray(solver.particle_ids))
-    return particles, stats, np.asarray(solver.positions, dtype=np.float64)[order]
+    return particles, stats, input_order(solver, solver.positions)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -70,9 +68,9 @@ def _corrected_density(solver_name: str, scope: str, margin: int):
                                                                   f"density_correction.margin={margin}"]).case
     particles = seed_particles(case)
     solver = make_solver(solver_name, case, particles)
-    held = np.asarray(solver.positions, dtype=np.float64)[np.argsort(np.asarray(solver.particle_ids))]
+    held = input_order(solver, solver.positions)
     stats = solver.step()
-    x = np.asarray(solver.positions, dtype=np.float64)[np.argsort(np.asarray(solver.particle_ids))]
+    x = input_order(solver, solver.positions)
     return case, held, stats, x, metrics.density_ratio(x, case)  # held: the start as the solver stores it
 
 
@@ -108,7 +106,7 @@ def test_a_window_without_margin_misses_the_global_correction(solver):
     assert np.abs(rho_0 - rho_global)[window].max() > 2 * np.abs(rho_2 - rho_global)[window].max()
 
 
-@pytest.mark.skipif(CPP_PROBLEM is not None, reason=str(CPP_PROBLEM))
+@NEEDS_CPP
 @pytest.mark.parametrize("where", [[], TOUCHING + ["density_correction.margin=1"], TOUCHING],
                          ids=["blob_apart", "in_tank_margin_1", "in_tank_margin_2"])
 def test_both_solvers_select_the_same_local_cells_and_agree_after_10_steps(where):
@@ -118,5 +116,5 @@ def test_both_solvers_select_the_same_local_cells_and_agree_after_10_steps(where
     for _ in range(10):
         a, b = cpp.step(), python.step()
         assert (a["dc_triggered"], a["dc_solve_cells"]) == (b["dc_triggered"], b["dc_solve_cells"])
-    x = [np.asarray(s.positions, dtype=np.float64)[np.argsort(np.asarray(s.particle_ids))] for s in (cpp, python)]
+    x = [input_order(s, s.positions) for s in (cpp, python)]
     assert float((np.abs(x[0] - x[1]) / np.asarray(case.domain.size)).max()) <= 1e-4

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from flipbench import metrics
 from flipbench.schema import Case
+from scenes import lattice_points
 
 
 def make_case(cells=(4, 4, 1), h=0.5, ppc=8, obstacles=(), dam=None, gauges=(), gravity=(0, -9.81, 0)):
@@ -22,9 +23,7 @@ def make_case(cells=(4, 4, 1), h=0.5, ppc=8, obstacles=(), dam=None, gauges=(), 
 
 def lattice(case, per_axis=2):
     """per_axis^3 particles per cell on a regular lattice at the sub-cell centres."""
-    h = case.cell_size
-    axes = [(np.arange(n * per_axis) + 0.5) * h / per_axis for n in case.cells]
-    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    return lattice_points(case, per_axis)
 
 
 # --------------------------------------------------------------------------- density
@@ -369,9 +368,7 @@ def rasterize(profile, case, samples=64):
 
 def seed_layer(profile, case, per_cell=(2, 16, 2)):
     """Particles on a lattice of per_cell sites per cell, kept where y < profile(x)."""
-    h = case.cell_size
-    axes = [(np.arange(n * m) + 0.5) * h / m for n, m in zip(case.cells, per_cell)]
-    x = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    x = lattice_points(case, per_cell)
     return x[x[:, 1] < profile(x[:, 0])]
 
 

@@ -23,18 +23,13 @@ misses erf by 0.088 U here, a free-slip wall by 0.91 U.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-from flipbench import runner
 from flipbench.cases import load_case
 from flipbench.seeding import seed_particles
 from flipbench.solver_api import make_solver
-
-CASES = Path(__file__).resolve().parents[1] / "cases"
-CPP_PROBLEM = runner.solver_problem("cpp")
-SOLVERS = ["python", pytest.param("cpp", marks=pytest.mark.skipif(CPP_PROBLEM is not None, reason=str(CPP_PROBLEM)))]
+from scenes import CASES, NEEDS_CPP, SMALL_BLOB, SOLVERS, input_order
 
 U, NU, T_END, DT = 0.01, 0.01, 1.0, 0.01  # [m/s], [m^2/s], [s], [s]
 N = 32  # cells across the 1 m channel
@@ -112,7 +107,7 @@ def test_plate_start_up_matches_stokes_first_problem_within_the_schemes_own_erro
     assert error <= scheme_error + TRANSFER_ERROR, f"solver vs erf: {error:.4f} U"
 
 
-@pytest.mark.skipif(CPP_PROBLEM is not None, reason=str(CPP_PROBLEM))
+@NEEDS_CPP
 def test_plate_start_up_error_at_least_halves_when_the_grid_is_refined():
     coarse, fine = error_against_erf("cpp", N), error_against_erf("cpp", 2 * N)
     assert fine <= 0.5 * coarse, f"h = 1/{N}: {coarse:.4f} U, h = 1/{2 * N}: {fine:.4f} U"
@@ -157,8 +152,7 @@ def test_resampled_particles_take_the_grid_velocity_with_the_wall_ramp_numpy():
     from flipbench_numpy.grid import Grid
     from flipbench_numpy.resample import Resampler
 
-    case = load_case(CASES / "dense_blob", ["domain.cells=[10,10,10]", "boundary.walls=no_slip",
-                                            "transfer.scheme=apic"]).case
+    case = load_case(CASES / "dense_blob", [*SMALL_BLOB, "boundary.walls=no_slip", "transfer.scheme=apic"]).case
     grid, h = Grid(case), case.cell_size
     points = np.tile(np.array([[4.5], [0.5], [4.5]]) * h, 40)  # stacked on the centre of floor cell (4, 0, 4)
     velocities, affine = np.zeros((3, 40)), np.zeros((3, 3, 40))
@@ -192,11 +186,7 @@ CROSS_VARIANTS = {
 }
 
 
-def _input_order(solver, array) -> np.ndarray:
-    return np.asarray(array, dtype=np.float64)[np.argsort(np.asarray(solver.particle_ids))]
-
-
-@pytest.mark.skipif(CPP_PROBLEM is not None, reason=str(CPP_PROBLEM))
+@NEEDS_CPP
 @pytest.mark.parametrize("variant", sorted(CROSS_VARIANTS))
 def test_both_solvers_agree_with_no_slip_walls_after_10_steps(variant):
     case = load_case(CASES / "dam_break_2d", NO_SLIP_DAM + CROSS_VARIANTS[variant]).case
@@ -206,8 +196,8 @@ def test_both_solvers_agree_with_no_slip_walls_after_10_steps(variant):
         cpp.step()
         python.step()
     size = np.asarray(case.domain.size)
-    positions = float((np.abs(_input_order(cpp, cpp.positions) - _input_order(python, python.positions)) / size).max())
-    v_cpp, v_py = _input_order(cpp, cpp.velocities), _input_order(python, python.velocities)
+    positions = float((np.abs(input_order(cpp, cpp.positions) - input_order(python, python.positions)) / size).max())
+    v_cpp, v_py = input_order(cpp, cpp.velocities), input_order(python, python.velocities)
     velocities = float(np.abs(v_cpp - v_py).max() / np.abs(v_py).max())
     assert max(positions, velocities) <= 1e-4, {"positions": positions, "velocities": velocities}
     # The walls act: the same run with free slip differs by far more than the tolerance.
@@ -216,7 +206,7 @@ def test_both_solvers_agree_with_no_slip_walls_after_10_steps(variant):
     free_cpp = make_solver("cpp", free, particles)
     for _ in range(10):
         free_cpp.step()
-    assert float(np.abs(_input_order(free_cpp, free_cpp.velocities) - v_cpp).max() / np.abs(v_py).max()) > 1e-3
+    assert float(np.abs(input_order(free_cpp, free_cpp.velocities) - v_cpp).max() / np.abs(v_py).max()) > 1e-3
 
 
 # --------------------------------------------------------------------------- OpenFOAM patch type

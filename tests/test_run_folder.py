@@ -18,8 +18,8 @@ from flipbench.cli import main
 
 
 @pytest.fixture
-def loaded():
-    return load_case(DAM_BREAK_2D, SMALL_DAM)
+def loaded(small_dam):
+    return small_dam
 
 
 def _run(loaded, out, **kw):
