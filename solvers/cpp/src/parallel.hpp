@@ -3,7 +3,12 @@
 // sum fixed-size blocks and combine the block results in order.
 #include <algorithm>
 #include <cstddef>
+#include <utility>
 #include <vector>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 namespace flipcore {
 
@@ -12,6 +17,31 @@ constexpr std::size_t kReductionBlock = 4096;
 // Loops shorter than `min_parallel` run on the calling thread: a parallel region
 // costs a barrier, which is dear on a busy 2-core machine.
 constexpr std::size_t kMinParallelItems = 65536;
+
+// The calling thread's index and its team's size (0 and 1 outside a parallel region).
+inline int thread_index() {
+#ifdef _OPENMP
+  return omp_get_thread_num();
+#else
+  return 0;
+#endif
+}
+
+inline int team_size() {
+#ifdef _OPENMP
+  return omp_get_num_threads();
+#else
+  return 1;
+#endif
+}
+
+// The calling thread's equal share [first, second) of n items. Inside one
+// parallel region every call with the same n gives a thread the same rows, so
+// a thread may read back what it wrote in an earlier loop without a barrier.
+inline std::pair<std::size_t, std::size_t> thread_share(std::size_t n) {
+  const std::size_t t = std::size_t(thread_index()), team = std::size_t(team_size());
+  return {n * t / team, n * (t + 1) / team};
+}
 
 // Dynamic chunks (16 per thread): on a shared machine a descheduled thread then
 // holds back one chunk, not half the loop. Iterations are independent, so the

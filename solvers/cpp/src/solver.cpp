@@ -52,7 +52,7 @@ MemoryUse memory_use(const State& s) {
   MemoryUse m;
   const Particles& p = s.particles;
   m.particle_bytes = bytes(p.position) + bytes(p.velocity) + bytes(p.id) + bytes(p.affine) + bytes(s.sort.key) +
-                     bytes(s.sort.destination) + bytes(s.sort.scratch) + bytes(s.grid_velocity_at_particle);
+                     bytes(s.sort.source) + bytes(s.sort.scratch) + bytes(s.grid_velocity_at_particle);
   std::size_t g = bytes(s.sort.bucket_start) + bytes(s.sort.histogram) + bytes(s.obstacle_cell.data) +
                   bytes(s.cell_type.data) + bytes(s.particle_count.data) + bytes(s.weight_sum.data) +
                   bytes(s.density.data) + bytes(s.pressure.data);

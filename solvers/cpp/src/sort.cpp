@@ -22,38 +22,53 @@ int cell_coordinate(float x, float inv_h, int n) {
   return c >= n ? n - 1 : c;
 }
 
-void compute_keys(State& s) {
+// The histogram's fixed chunk count (not one per thread): the stable order then
+// never depends on the thread count.
+constexpr int kChunks = 4;
+// Key blocks of the parallel prefix sum over the histogram.
+constexpr std::size_t kPrefixBlocks = 64;
+
+// The particles of histogram chunk c: [n c / chunks, n (c + 1) / chunks).
+std::size_t chunk_begin(std::size_t n, int c, int chunks) { return n * std::size_t(c) / std::size_t(chunks); }
+
+// Keys of chunk c's particles and their counts per key (the chunk's histogram row).
+void count_chunk(State& s, int c, int chunks) {
   const Particles& p = s.particles;
   const std::array<int, 3>& ax = s.sort.key_axes;
   const int n0 = s.cells.extent(ax[0]), n1 = s.cells.extent(ax[1]), n2 = s.cells.extent(ax[2]);
   const float* x0 = p.pos(ax[0]);
   const float* x1 = p.pos(ax[1]);
   const float* x2 = p.pos(ax[2]);
+  const std::size_t keys = s.cells.size();
   std::uint32_t* key = s.sort.key.data();
+  std::uint32_t* hist = s.sort.histogram.data() + std::size_t(c) * keys;
+  std::fill(hist, hist + keys, 0u);
   const float inv_h = s.inv_h;
-  parallel_for(p.count, s.threads, [&](std::size_t q) {
+  for (std::size_t q = chunk_begin(p.count, c, chunks); q < chunk_begin(p.count, c + 1, chunks); ++q) {
     const int c0 = cell_coordinate(x0[q], inv_h, n0), c1 = cell_coordinate(x1[q], inv_h, n1),
               c2 = cell_coordinate(x2[q], inv_h, n2);
     key[q] = std::uint32_t(c0 + n0 * (c1 + n1 * c2));
-  });
+    ++hist[key[q]];
+  }
 }
 
-// Per-chunk histograms turned in place into per-chunk write offsets.
-void compute_destinations(State& s) {
-  CellSort& sort = s.sort;
-  const std::size_t keys = s.cells.size(), n = s.particles.count;
-  // A fixed chunk count (not one per thread): the stable order never depends on
-  // the thread count, and dynamic scheduling tolerates a descheduled thread.
-  const int chunks = n >= 65536 ? 4 : 1;
-  sort.histogram.assign(keys * chunks, 0);
-  // Chunk c covers [n*c/chunks, n*(c+1)/chunks).
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (chunks > 1 && s.threads > 1)
+// Keys [b K / blocks, (b + 1) K / blocks) of the prefix sum's block b.
+std::size_t key_block_begin(std::size_t keys, std::size_t b) { return keys * b / kPrefixBlocks; }
+
+// Total count of the keys of block b over all chunks.
+std::uint32_t key_block_total(const CellSort& sort, std::size_t keys, std::size_t b, int chunks) {
+  std::uint32_t total = 0;
   for (int c = 0; c < chunks; ++c) {
-    std::uint32_t* hist = sort.histogram.data() + std::size_t(c) * keys;
-    for (std::size_t q = n * c / chunks; q < n * (c + 1) / chunks; ++q) ++hist[sort.key[q]];
+    const std::uint32_t* hist = sort.histogram.data() + std::size_t(c) * keys;
+    for (std::size_t k = key_block_begin(keys, b); k < key_block_begin(keys, b + 1); ++k) total += hist[k];
   }
-  std::uint32_t running = 0;
-  for (std::size_t k = 0; k < keys; ++k) {
+  return total;
+}
+
+// Turns block b's histogram entries in place into write offsets (key-major,
+// chunks in order within a key: the sort is stable) and fills bucket_start.
+void key_block_offsets(CellSort& sort, std::size_t keys, std::size_t b, int chunks, std::uint32_t running) {
+  for (std::size_t k = key_block_begin(keys, b); k < key_block_begin(keys, b + 1); ++k) {
     sort.bucket_start[k] = running;
     for (int c = 0; c < chunks; ++c) {
       std::uint32_t& slot = sort.histogram[std::size_t(c) * keys + k];
@@ -62,23 +77,28 @@ void compute_destinations(State& s) {
       running += size;
     }
   }
-  sort.bucket_start[keys] = running;
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (chunks > 1 && s.threads > 1)
-  for (int c = 0; c < chunks; ++c) {
-    std::uint32_t* offset = sort.histogram.data() + std::size_t(c) * keys;
-    for (std::size_t q = n * c / chunks; q < n * (c + 1) / chunks; ++q)
-      sort.destination[q] = offset[sort.key[q]]++;
-  }
 }
 
-// Moves `blocks` consecutive blocks of N floats (or ids) to their sorted rows.
+// The sorted row of each of chunk c's particles: source[row] = its old row.
+void place_chunk(CellSort& sort, std::size_t n, std::size_t keys, int c, int chunks) {
+  std::uint32_t* offset = sort.histogram.data() + std::size_t(c) * keys;
+  for (std::size_t q = chunk_begin(n, c, chunks); q < chunk_begin(n, c + 1, chunks); ++q)
+    sort.source[offset[sort.key[q]]++] = std::uint32_t(q);
+}
+
+// Inside the sort's parallel region: moves `blocks` consecutive blocks of n
+// values to their sorted rows. Each thread gathers its share of rows into the
+// scratch and, once every thread has read the block, copies them back; the
+// next block's gather writes only the thread's own scratch rows, so one
+// barrier per block suffices.
 template <typename T>
-void permute_blocks(T* data, std::size_t blocks, std::size_t n, const std::uint32_t* dest, T* scratch,
-                    int threads) {
+void gather_blocks(T* data, std::size_t blocks, std::size_t n, const std::uint32_t* source, T* scratch) {
+  const auto [first, last] = thread_share(n);
   for (std::size_t b = 0; b < blocks; ++b) {
     T* block = data + b * n;
-    parallel_for(n, threads, [&](std::size_t q) { scratch[dest[q]] = block[q]; });
-    if (n > 0) std::memcpy(block, scratch, n * sizeof(T));
+    for (std::size_t r = first; r < last; ++r) scratch[r] = block[source[r]];
+#pragma omp barrier
+    if (last > first) std::memcpy(block + first, scratch + first, (last - first) * sizeof(T));
   }
 }
 
@@ -114,22 +134,39 @@ bool particles_stay_in_sorted_slabs(const State& s) {
   return broken == 0.0;
 }
 
+// One parallel region: keys and histograms per chunk, the prefix sum per key
+// block, the sorted rows per chunk, then the gathers of the particle arrays.
 void sort_particles_by_cell(State& s) {
   CellSort& sort = s.sort;
   Particles& p = s.particles;
-  const std::size_t n = p.count;
+  const std::size_t n = p.count, keys = s.cells.size();
+  const int chunks = n >= kMinParallelItems ? kChunks : 1;
   sort.key.resize(n);
-  sort.destination.resize(n);
+  sort.source.resize(n);
   sort.scratch.resize(n);
-  compute_keys(s);
-  compute_destinations(s);
-  const std::uint32_t* dest = sort.destination.data();
-  float* scratch = sort.scratch.data();
-  permute_blocks(p.position.data(), 3, n, dest, scratch, s.threads);
-  permute_blocks(p.velocity.data(), 3, n, dest, scratch, s.threads);
-  if (!p.affine.empty()) permute_blocks(p.affine.data(), 9, n, dest, scratch, s.threads);
+  sort.histogram.resize(keys * std::size_t(chunks));
+  std::array<std::uint32_t, kPrefixBlocks + 1> block_start{};
+  const bool parallel = s.threads > 1 && n >= kMinParallelItems;
+#pragma omp parallel num_threads(s.threads) if (parallel)
+  {
+#pragma omp for schedule(dynamic, 1)
+    for (int c = 0; c < chunks; ++c) count_chunk(s, c, chunks);
+#pragma omp for schedule(static)
+    for (std::size_t b = 0; b < kPrefixBlocks; ++b) block_start[b + 1] = key_block_total(sort, keys, b, chunks);
+#pragma omp single
+    for (std::size_t b = 0; b < kPrefixBlocks; ++b) block_start[b + 1] += block_start[b];
+#pragma omp for schedule(static)
+    for (std::size_t b = 0; b < kPrefixBlocks; ++b) key_block_offsets(sort, keys, b, chunks, block_start[b]);
+#pragma omp for schedule(dynamic, 1)
+    for (int c = 0; c < chunks; ++c) place_chunk(sort, n, keys, c, chunks);
+    const std::uint32_t* source = sort.source.data();
+    gather_blocks(p.position.data(), 3, n, source, sort.scratch.data());
+    gather_blocks(p.velocity.data(), 3, n, source, sort.scratch.data());
+    if (!p.affine.empty()) gather_blocks(p.affine.data(), 9, n, source, sort.scratch.data());
+    gather_blocks(p.id.data(), 1, n, source, sort.key.data());  // the keys are no longer needed
+  }
+  sort.bucket_start[keys] = std::uint32_t(n);
   s.grid_velocity_at_particle_valid = false;  // rows moved
-  permute_blocks(p.id.data(), 1, n, dest, sort.key.data(), s.threads);
   sort.valid = true;
 }
 

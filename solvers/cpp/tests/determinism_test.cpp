@@ -36,5 +36,21 @@ TEST(Determinism, OneAndTwoThreadsGiveBitIdenticalResults) {
   EXPECT_EQ(run(s, 1, 8), run(s, 2, 8));
 }
 
+// Above 65,536 particles the sort, splat, P2G and the grid loops run in
+// parallel regions (parallel.hpp): a corner blob dense enough for the density
+// correction, as in cases/dense_blob; three threads split the rows unevenly.
+TEST(Determinism, ThreadCountIrrelevantAboveTheParallelThreshold) {
+  testing::Scene s = testing::make_scene(20, 20, 20, 0.05);
+  s.config.particles_per_cell = 14;
+  s.config.density_correction_on = true;
+  s.config.density_correction.mode = DensityMode::adaptive;
+  s.config.density_correction.alpha = 1.2;
+  testing::add_box(s, {0.0, 0.0, 0.0}, {0.55, 0.55, 0.55}, 4.4);
+  ASSERT_GT(s.count(), std::size_t(65536));
+  const std::vector<float> one = run(s, 1, 3);
+  EXPECT_EQ(one, run(s, 2, 3));
+  EXPECT_EQ(one, run(s, 3, 3));
+}
+
 }  // namespace
 }  // namespace flipcore

@@ -34,10 +34,10 @@ struct CellSort {
   int slab_count = 1;
   bool valid = false;  // particles still lie within one cell of the slabs they were sorted into
   std::vector<std::uint32_t> key;
-  std::vector<std::uint32_t> destination;
+  std::vector<std::uint32_t> source;        // per sorted row, the row it came from
   std::vector<std::uint32_t> bucket_start;  // per key, plus one end entry
-  std::vector<std::uint32_t> histogram;     // threads x keys
-  std::vector<float> scratch;               // 3N floats for permuting blocks
+  std::vector<std::uint32_t> histogram;     // chunks x keys
+  std::vector<float> scratch;               // N floats for permuting blocks
 };
 
 struct PoissonWorkspace;  // poisson.hpp
