@@ -7,17 +7,22 @@
 
 namespace flipcore {
 
-void classify_cells(State& s) {
+namespace {
+
+// Inside a parallel region: N_i and the cell types, then (after the barrier:
+// a face reads the cells on both sides) the fluid-adjacent face flags; the
+// face loops do not wait for each other, the caller's next barrier ends them.
+void classify_in_team(State& s) {
   const CellSort& sort = s.sort;
   const std::array<int, 3>& ax = sort.key_axes;
   const int n0 = s.cells.extent(ax[0]), n1 = s.cells.extent(ax[1]);
   const Dims d = s.cells;
-  parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
+  team_for(std::size_t(d.nz), [&](std::size_t k) {
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
-        const int c[3] = {i, j, k};
+        const int c[3] = {i, j, int(k)};
         const std::size_t key = std::size_t(c[ax[0]]) + std::size_t(n0) * (c[ax[1]] + std::size_t(n1) * c[ax[2]]);
-        const std::size_t cell = d.index(i, j, k);
+        const std::size_t cell = d.index(i, j, int(k));
         const std::int32_t count = std::int32_t(sort.bucket_start[key + 1] - sort.bucket_start[key]);
         s.particle_count[cell] = count;
         s.cell_type[cell] = s.obstacle_cell[cell] ? kSolid : (count > 0 ? kFluid : kAir);
@@ -27,17 +32,28 @@ void classify_cells(State& s) {
     const Dims f = face_dims(d, a);
     const std::ptrdiff_t below = d.stride(a);
     std::uint8_t* flags = s.face_flags[a].data.data();
-    parallel_planes(f.nz, std::size_t(f.nx) * f.ny, s.threads, [&](int k) {
+    team_for_nowait(std::size_t(f.nz), [&](std::size_t k) {
       for (int j = 0; j < f.ny; ++j)
         for (int i = 0; i < f.nx; ++i) {
-          std::uint8_t& flag = flags[f.index(i, j, k)];
+          std::uint8_t& flag = flags[f.index(i, j, int(k))];
           flag &= std::uint8_t(~kFaceFluidAdjacent);
           if (flag & kFaceSolid) continue;  // interior face: both cells exist
-          const std::size_t upper = d.index(i, j, k);
+          const std::size_t upper = d.index(i, j, int(k));
           if (s.cell_type[upper] == kFluid || s.cell_type[upper - below] == kFluid) flag |= kFaceFluidAdjacent;
         }
     });
   }
+}
+
+bool density_in_parallel(const State& s) {
+  return scatter_in_parallel(s) || worth_a_region(s.threads, s.cells.size());
+}
+
+}  // namespace
+
+void classify_cells(State& s) {
+#pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, s.cells.size()))
+  classify_in_team(s);
   s.classified = true;
 }
 
@@ -88,23 +104,39 @@ FLIPBENCH_KERNEL void splat_batch(const State& s, double* sum, std::size_t begin
 
 }  // namespace
 
-void estimate_density(State& s) {
+namespace {
+
+// Inside a parallel region: zeroes the weight sums, splats the tiles colour by
+// colour, then turns the sums into rho/rho0 (cell types already classified).
+void estimate_density_in_team(State& s) {
   double* sum = s.weight_sum.data.data();
-  s.weight_sum.fill(0.0);
-  for_each_slab_colored(s, [&](std::size_t begin, std::size_t end) {
+  team_for(s.cells.size(), [&](std::size_t i) { sum[i] = 0.0; });
+  scatter_tiles(s, [&](std::size_t begin, std::size_t end) {
     for_each_batch(begin, end, [&](std::size_t first, int count) { splat_batch(s, sum, first, count); });
   });
   const double inv_n = 1.0 / s.config.particles_per_cell;
-  parallel_for(s.cells.size(), s.threads, [&](std::size_t i) {
+  team_for(s.cells.size(), [&](std::size_t i) {
     const std::uint8_t type = s.cell_type[i];
     const double ghost = type == kFluid ? double(s.ghost_density[i]) : 0.0;
     s.density[i] = type == kSolid ? 0.0f : float(sum[i] * inv_n + ghost);
   });
 }
 
+}  // namespace
+
+void estimate_density(State& s) {
+#pragma omp parallel num_threads(s.threads) if (density_in_parallel(s))
+  estimate_density_in_team(s);
+}
+
+// The sort (its own region), then the classification and the splat in one.
 void density_estimate_stage(State& s) {
   sort_particles_by_cell(s);
-  classify_cells(s);
-  estimate_density(s);
+#pragma omp parallel num_threads(s.threads) if (density_in_parallel(s))
+  {
+    classify_in_team(s);
+    estimate_density_in_team(s);
+  }
+  s.classified = true;
 }
 }  // namespace flipcore

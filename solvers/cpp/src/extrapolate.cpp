@@ -31,87 +31,108 @@ inline bool any_valid_neighbour8(const std::uint8_t* v, std::size_t f, std::ptrd
   return any != 0;
 }
 
-void extrapolate_component(State& s, int a) {
+// The new faces of one layer, per z plane: each layer reads only the previous
+// layer's values, so they are collected during the scan and written after it
+// (no copy of the arrays). Kept per calling thread, each plane with room for
+// all its faces: no step allocates.
+using PlaneUpdates = std::vector<std::vector<Update>>;
+
+PlaneUpdates& plane_updates(const Dims& d) {
+  thread_local PlaneUpdates kept;
+  if (kept.size() < std::size_t(d.nz)) kept.resize(std::size_t(d.nz));
+  for (std::vector<Update>& plane : kept) plane.reserve(std::size_t(d.nx + 1) * std::size_t(d.ny + 1));
+  return kept;
+}
+
+// Scans z plane k of component a for faces the next layer makes valid.
+void scan_plane(const State& s, int a, int k, std::vector<Update>& found) {
+  const Field<float>& u = s.velocity[a];
+  const Dims d = u.dims;
+  const Field<std::uint8_t>& valid = s.face_valid[a];
+  const std::uint8_t* flags = s.face_flags[a].data.data();
+  const std::ptrdiff_t sy = d.stride(1), sz = d.stride(2);
+  found.clear();
+  const std::uint8_t* v = valid.data.data();
+  for (int j = 0; j < d.ny; ++j) {
+    const bool inner_row = j > 0 && j + 1 < d.ny && k > 0 && k + 1 < d.nz;
+    for (int i = 0; i < d.nx; ++i) {
+      const std::size_t f = d.index(i, j, k);
+      // Eight inner faces none of whose neighbours is valid would each be
+      // skipped below (count 0): test their neighbour flags eight at a time.
+      if (inner_row && i > 0 && i + 8 < d.nx && !any_valid_neighbour8(v, f, sy, sz)) {
+        i += 7;
+        continue;
+      }
+      if (valid[f] || (flags[f] & kFaceSolid)) continue;
+      if (inner_row && i > 0 && i + 1 < d.nx) {
+        // All six neighbours exist: count without branches; most air faces
+        // have none valid. Adding 0.0 for an invalid one leaves the sum
+        // exact (it starts at +0.0, so it is never -0.0).
+        const int count = v[f - 1] + v[f + 1] + v[f - sy] + v[f + sy] + v[f - sz] + v[f + sz];
+        if (count == 0) continue;
+        double sum = 0.0;
+        for (std::ptrdiff_t st : {std::ptrdiff_t(1), sy, sz}) {
+          sum += v[f - st] ? double(u[f - st]) : 0.0;
+          sum += v[f + st] ? double(u[f + st]) : 0.0;
+        }
+        found.push_back({f, float(sum / count)});
+        continue;
+      }
+      const int at[3] = {i, j, k};
+      double sum = 0.0;
+      int count = 0;
+      for (int b = 0; b < 3; ++b) {
+        const std::ptrdiff_t st = d.stride(b);
+        if (at[b] > 0 && valid[f - st]) { sum += u[f - st]; ++count; }
+        if (at[b] + 1 < d.extent(b) && valid[f + st]) { sum += u[f + st]; ++count; }
+      }
+      if (count > 0) found.push_back({f, float(sum / count)});
+    }
+  }
+}
+
+// Inside the stage's parallel region: component a's layers, plane by plane,
+// then (FLIP) u_old = u on the faces P2G did not sample, which gives them a
+// FLIP increment of zero.
+void extrapolate_component_in_team(State& s, int a, PlaneUpdates& updates) {
   Field<float>& u = s.velocity[a];
   const Dims d = u.dims;
-  Field<std::uint8_t>& valid = s.face_valid[a];
-  if (valid.size() != d.size()) valid = Field<std::uint8_t>(d, 0);
+  std::uint8_t* valid = s.face_valid[a].data.data();
   const std::uint8_t* flags = s.face_flags[a].data.data();
-  parallel_for(d.size(), s.threads, [&](std::size_t f) { valid[f] = (flags[f] & kFaceFluidAdjacent) ? 1 : 0; });
-  // Each layer reads only the previous layer's values, so its new faces are
-  // collected per z plane and written after the scan (no copy of the arrays).
-  // Kept per calling thread, each plane with room for all its faces: no step allocates.
-  // (A named reference: a lambda running on another thread would see that thread's copy.)
-  thread_local std::vector<std::vector<Update>> kept;
-  std::vector<std::vector<Update>>& updates = kept;
-  if (updates.size() < std::size_t(d.nz)) updates.resize(std::size_t(d.nz));
-  for (std::vector<Update>& plane : updates) plane.reserve(std::size_t(d.nx + 1) * std::size_t(d.ny + 1));
-  const std::ptrdiff_t sy = d.stride(1), sz = d.stride(2);
+  team_for(d.size(), [&](std::size_t f) { valid[f] = (flags[f] & kFaceFluidAdjacent) ? 1 : 0; });
   for (int layer = 0; layer < kLayers; ++layer) {
-    parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
-      std::vector<Update>& found = updates[std::size_t(k)];
-      found.clear();
-      const std::uint8_t* v = valid.data.data();
-      for (int j = 0; j < d.ny; ++j) {
-        const bool inner_row = j > 0 && j + 1 < d.ny && k > 0 && k + 1 < d.nz;
-        for (int i = 0; i < d.nx; ++i) {
-          const std::size_t f = d.index(i, j, k);
-          // Eight inner faces none of whose neighbours is valid would each be
-          // skipped below (count 0): test their neighbour flags eight at a time.
-          if (inner_row && i > 0 && i + 8 < d.nx && !any_valid_neighbour8(v, f, sy, sz)) {
-            i += 7;
-            continue;
-          }
-          if (valid[f] || (flags[f] & kFaceSolid)) continue;
-          if (inner_row && i > 0 && i + 1 < d.nx) {
-            // All six neighbours exist: count without branches; most air faces
-            // have none valid. Adding 0.0 for an invalid one leaves the sum
-            // exact (it starts at +0.0, so it is never -0.0).
-            const int count = v[f - 1] + v[f + 1] + v[f - sy] + v[f + sy] + v[f - sz] + v[f + sz];
-            if (count == 0) continue;
-            double sum = 0.0;
-            for (std::ptrdiff_t st : {std::ptrdiff_t(1), sy, sz}) {
-              sum += v[f - st] ? double(u[f - st]) : 0.0;
-              sum += v[f + st] ? double(u[f + st]) : 0.0;
-            }
-            found.push_back({f, float(sum / count)});
-            continue;
-          }
-          const int at[3] = {i, j, k};
-          double sum = 0.0;
-          int count = 0;
-          for (int b = 0; b < 3; ++b) {
-            const std::ptrdiff_t st = d.stride(b);
-            if (at[b] > 0 && valid[f - st]) { sum += u[f - st]; ++count; }
-            if (at[b] + 1 < d.extent(b) && valid[f + st]) { sum += u[f + st]; ++count; }
-          }
-          if (count > 0) found.push_back({f, float(sum / count)});
-        }
-      }
-    });
-    parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
-      for (const Update& update : updates[std::size_t(k)]) {
+    team_for(std::size_t(d.nz), [&](std::size_t k) { scan_plane(s, a, int(k), updates[k]); });
+    team_for(std::size_t(d.nz), [&](std::size_t k) {
+      for (const Update& update : updates[k]) {
         u[update.face] = update.value;
         valid[update.face] = 1;
       }
     });
   }
+  if (s.config.transfer != Transfer::flip) return;
+  const FaceAccumulator* acc = s.accumulator[a].data();
+  float* old = s.velocity_old[a].data.data();
+  team_for_nowait(d.size(), [&](std::size_t f) {
+    if (!(acc[f].weight > 0.0)) old[f] = u[f];
+  });
 }
 
 }  // namespace
 
+// One parallel region for the three components (each layer scans every face).
 void extrapolate_velocity(State& s) {
+  std::size_t faces = 0;
   for (int a = 0; a < 3; ++a) {
-    extrapolate_component(s, a);
-    if (s.config.transfer != Transfer::flip) continue;
-    // Unsampled faces get a FLIP increment of zero.
-    const FaceAccumulator* acc = s.accumulator[a].data();
-    float* old = s.velocity_old[a].data.data();
-    const float* u = s.velocity[a].data.data();
-    parallel_for(s.velocity[a].size(), s.threads, [&](std::size_t f) {
-      if (!(acc[f].weight > 0.0)) old[f] = u[f];
-    });
+    const Dims d = s.velocity[a].dims;
+    if (s.face_valid[a].size() != d.size()) s.face_valid[a] = Field<std::uint8_t>(d, 0);
+    faces += d.size();
   }
+  // A named reference: a lambda running on another thread would see that
+  // thread's own (empty) thread_local.
+  PlaneUpdates& updates = plane_updates(s.velocity[2].dims);
+  for (int a = 0; a < 2; ++a) plane_updates(s.velocity[a].dims);
+#pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, kLayers * faces))
+  for (int a = 0; a < 3; ++a) extrapolate_component_in_team(s, a, updates);
   // No-slip obstacles: ghost values inside them for G2P and advection (walls.hpp).
   write_obstacle_ghosts(s, s.velocity);
   if (s.config.transfer == Transfer::flip) write_obstacle_ghosts(s, s.velocity_old);

@@ -43,6 +43,30 @@ inline std::pair<std::size_t, std::size_t> thread_share(std::size_t n) {
   return {n * t / team, n * (t + 1) / team};
 }
 
+// Whether a stage runs its loops in one parallel region: only with work enough
+// to pay for waking the other threads.
+inline bool worth_a_region(int threads, std::size_t items) { return threads > 1 && items >= kMinParallelItems; }
+
+// Worksharing loops for a stage's own parallel region (outside one they run
+// serially): the team shares [0, n) in dynamic chunks, 16 per thread, and
+// waits at the end unless `nowait`. Each iteration's result must not depend
+// on which thread runs it.
+template <typename Body>
+void team_for(std::size_t n, Body body) {
+  const long count = static_cast<long>(n);
+  const long chunk = std::max(1L, count / (16L * team_size()));
+#pragma omp for schedule(dynamic, chunk)
+  for (long i = 0; i < count; ++i) body(static_cast<std::size_t>(i));
+}
+
+template <typename Body>
+void team_for_nowait(std::size_t n, Body body) {
+  const long count = static_cast<long>(n);
+  const long chunk = std::max(1L, count / (16L * team_size()));
+#pragma omp for schedule(dynamic, chunk) nowait
+  for (long i = 0; i < count; ++i) body(static_cast<std::size_t>(i));
+}
+
 // Dynamic chunks (16 per thread): on a shared machine a descheduled thread then
 // holds back one chunk, not half the loop. Iterations are independent, so the
 // result does not depend on which thread runs which chunk.

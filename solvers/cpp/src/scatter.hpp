@@ -13,6 +13,7 @@
 #include <cstddef>
 
 #include "flipcore/state.hpp"
+#include "parallel.hpp"
 
 namespace flipcore {
 
@@ -44,8 +45,10 @@ void for_each_tile_range(const State& s, int slab, int band, int bands, Body&& b
   }
 }
 
+// Inside a parallel region (or serially outside one): the team shares the
+// tiles of each colour, the colours in turn, with a barrier after each.
 template <typename Body>
-void for_each_slab_colored(const State& s, Body body) {
+void scatter_tiles(const State& s, Body body) {
   const CellSort& sort = s.sort;
   const int bands = band_count(s);
   for (int color = 0; color < 4; ++color) {
@@ -53,12 +56,22 @@ void for_each_slab_colored(const State& s, Body body) {
     const int slabs_of_color = (sort.slab_count - slab_parity + 1) / 2;
     const int bands_of_color = (bands - band_parity + 1) / 2;
     const int tiles = slabs_of_color * bands_of_color;
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (s.threads > 1 && tiles > 1)
+#pragma omp for schedule(dynamic, 1)
     for (int n = 0; n < tiles; ++n) {
       const int slab = 2 * (n / bands_of_color) + slab_parity, band = 2 * (n % bands_of_color) + band_parity;
       for_each_tile_range(s, slab, band, bands, body);
     }
   }
+}
+
+// Scatter stages open one parallel region on two threads or more, whatever the
+// particle count (so that small scenes test the colouring too).
+inline bool scatter_in_parallel(const State& s) { return s.threads > 1; }
+
+template <typename Body>
+void for_each_slab_colored(const State& s, Body body) {
+#pragma omp parallel num_threads(s.threads) if (scatter_in_parallel(s))
+  scatter_tiles(s, body);
 }
 
 }  // namespace flipcore

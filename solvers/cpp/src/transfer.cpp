@@ -102,22 +102,19 @@ void scatter_particle_apic(State& s, std::size_t q) {
   }
 }
 
-void normalize_faces(State& s) {
+// Inside the P2G region, after the scatter: u = sum w v / sum w (0 where no
+// weight), the FLIP copy u_old = u, then solid faces zeroed, in one pass.
+void finish_faces_in_team(State& s) {
+  const bool flip = s.config.transfer == Transfer::flip;
   for (int a = 0; a < 3; ++a) {
     const FaceAccumulator* acc = s.accumulator[a].data();
-    float* u = s.velocity[a].data.data();
-    parallel_for(s.velocity[a].size(), s.threads, [&](std::size_t f) {
-      u[f] = acc[f].weight > 0.0 ? float(acc[f].weighted_velocity / acc[f].weight) : 0.0f;
-    });
-  }
-}
-
-void zero_solid_faces(State& s) {
-  for (int a = 0; a < 3; ++a) {
     const std::uint8_t* flags = s.face_flags[a].data.data();
     float* u = s.velocity[a].data.data();
-    parallel_for(s.velocity[a].size(), s.threads, [&](std::size_t f) {
-      if (flags[f] & kFaceSolid) u[f] = 0.0f;
+    float* old = s.velocity_old[a].data.data();
+    team_for_nowait(s.velocity[a].size(), [&](std::size_t f) {
+      const float value = acc[f].weight > 0.0 ? float(acc[f].weighted_velocity / acc[f].weight) : 0.0f;
+      if (flip) old[f] = value;
+      u[f] = (flags[f] & kFaceSolid) ? 0.0f : value;
     });
   }
 }
@@ -126,22 +123,23 @@ void zero_solid_faces(State& s) {
 
 void particles_to_grid(State& s) {
   if (!s.sort.valid) sort_particles_by_cell(s);
-  for (auto& acc : s.accumulator) std::memset(acc.data(), 0, acc.size() * sizeof(FaceAccumulator));
   const bool apic = s.config.transfer == Transfer::apic;
-  for_each_slab_colored(s, [&](std::size_t begin, std::size_t end) {
-    if (apic) {
-      for (std::size_t q = begin; q < end; ++q) scatter_particle_apic(s, q);
-    } else {
-      for_each_batch(begin, end, [&](std::size_t first, int count) { scatter_batch(s, first, count); });
-    }
-  });
-  normalize_faces(s);
-  if (s.config.transfer == Transfer::flip)
-    for (int a = 0; a < 3; ++a) s.velocity_old[a].data = s.velocity[a].data;
-  // docs/method.md zeroes solid faces at the start of the pressure stage; doing it
-  // here (after the FLIP copy) is the same, since forces and viscosity never touch
-  // solid faces, and it also holds when the case has no pressure effect.
-  zero_solid_faces(s);
+  // One region: zero the accumulators, scatter colour by colour, finish the faces.
+#pragma omp parallel num_threads(s.threads) if (scatter_in_parallel(s))
+  {
+    for (auto& acc : s.accumulator) team_for(acc.size(), [&](std::size_t f) { acc[f] = FaceAccumulator{0.0, 0.0}; });
+    scatter_tiles(s, [&](std::size_t begin, std::size_t end) {
+      if (apic) {
+        for (std::size_t q = begin; q < end; ++q) scatter_particle_apic(s, q);
+      } else {
+        for_each_batch(begin, end, [&](std::size_t first, int count) { scatter_batch(s, first, count); });
+      }
+    });
+    // docs/method.md zeroes solid faces at the start of the pressure stage; doing it
+    // here (after the FLIP copy) is the same, since forces and viscosity never touch
+    // solid faces, and it also holds when the case has no pressure effect.
+    finish_faces_in_team(s);
+  }
 }
 
 namespace {
@@ -150,16 +148,18 @@ namespace {
 // one interpolation of a blended grid instead of two. It is stored next to u so
 // that G2P interpolates I(u) (the PIC value, rk2's first stage) and the blend
 // together.
-void pair_flip_grid(State& s, float r) {
+// Inside the G2P region.
+void pair_flip_grid_in_team(State& s, float r) {
   for (int a = 0; a < 3; ++a) {
     const float* u = s.velocity[a].data.data();
     const float* old = s.velocity_old[a].data.data();
     float* pair = s.flip_pairs[a].data();
-    parallel_for(s.velocity[a].size(), s.threads, [&](std::size_t f) {
+    team_for_nowait(s.velocity[a].size(), [&](std::size_t f) {
       pair[2 * f] = u[f];
       pair[2 * f + 1] = u[f] - r * old[f];
     });
   }
+#pragma omp barrier
 }
 
 // Two floats per lane pair (GCC/Clang vector extension; SSE on x86-64): the
@@ -217,15 +217,19 @@ FLIPBENCH_KERNEL void g2p_flip_batch(State& s, float* sampled, float r, bool wal
   }
 }
 
+// One region: the blended grid, then the particles in batches.
 void grid_to_particles_flip(State& s, float* sampled) {
   const std::size_t n = s.particles.count;
   const float r = float(s.config.flip_ratio);
-  pair_flip_grid(s, r);
   const bool walls = has_no_slip_walls(s.config);
-  parallel_for((n + kBatch - 1) / kBatch, s.threads, [&](std::size_t b) {
-    const std::size_t begin = b * kBatch;
-    g2p_flip_batch(s, sampled, r, walls, begin, int(std::min<std::size_t>(kBatch, n - begin)));
-  }, kMinParallelItems / kBatch);
+#pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, n))
+  {
+    pair_flip_grid_in_team(s, r);
+    team_for((n + kBatch - 1) / kBatch, [&](std::size_t b) {
+      const std::size_t begin = b * kBatch;
+      g2p_flip_batch(s, sampled, r, walls, begin, int(std::min<std::size_t>(kBatch, n - begin)));
+    });
+  }
 }
 
 }  // namespace
