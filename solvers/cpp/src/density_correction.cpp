@@ -37,6 +37,9 @@ long select_solve_cells(State& s) {
   const DensityCorrectionSettings& dc = s.config.density_correction;
   const bool two_sided = dc.sides == DensitySides::two_sided;
   const Dims d = s.cells;
+  long count = 0;  // an integer sum: the same in any order
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(+ : count) \
+    if (worth_a_region(s.threads, s.particles.count))
   for (int k = 0; k < d.nz; ++k)
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
@@ -44,8 +47,10 @@ long select_solve_cells(State& s) {
         bool in = s.cell_type[c] == kFluid;
         if (in && two_sided) in = !under_dense_surface_cell(s, i, j, k);
         solve[c] = in;
+        count += in;
       }
-  if (dc.scope == DensityScope::local) restrict_to_local_window(s);
+  if (dc.scope != DensityScope::local) return count;
+  restrict_to_local_window(s);
   return long(std::count(solve.begin(), solve.end(), std::uint8_t{1}));
 }
 
@@ -64,6 +69,7 @@ void assemble_density_system(State& s, PoissonWorkspace& ws) {
   const Dims d = s.cells;
   const double h2 = s.h * s.h;
   const DensityCorrectionSettings& dc = s.config.density_correction;
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (worth_a_region(s.threads, s.particles.count))
   for (int k = 0; k < d.nz; ++k)
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
@@ -122,11 +128,29 @@ double displace_particles(State& s, const std::vector<std::uint32_t>* only) {
   std::vector<float>& moved_by = s.dc->move_length;
   const std::size_t count = only ? only->size() : s.particles.count;
   moved_by.resize(s.particles.count);  // sized once, whatever `only` holds
-  parallel_for((count + kBatch - 1) / kBatch, s.threads, [&](std::size_t b) {
-    const std::size_t first = b * kBatch;
-    displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first)));
-  }, kMinParallelItems / kBatch);
-  return std::sqrt(parallel_max(count, s.threads, [&](std::size_t n) { return double(moved_by[n]); }));
+  // The largest move as parallel_max finds it (per 4096-particle block, then
+  // the blocks in order), in the same region as the moves.
+  const std::size_t blocks = (count + kReductionBlock - 1) / kReductionBlock;
+  std::vector<double>& partial = reduction_scratch(blocks);
+#pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, count))
+  {
+    team_for((count + kBatch - 1) / kBatch, [&](std::size_t b) {
+      const std::size_t first = b * kBatch;
+      displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first)));
+    });
+    team_for_nowait(blocks, [&](std::size_t b) {
+      double m = 0.0;
+      for (std::size_t n = b * kReductionBlock; n < std::min(count, (b + 1) * kReductionBlock); ++n) {
+        const double t = moved_by[n];
+        if (!(t <= m)) m = t;  // keeps NaN, as parallel_max does
+      }
+      partial[b] = m;
+    });
+  }
+  double largest = 0.0;
+  for (double m : partial)
+    if (!(m <= largest)) largest = m;
+  return std::sqrt(largest);
 }
 
 }  // namespace

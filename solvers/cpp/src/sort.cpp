@@ -114,24 +114,26 @@ bool particles_stay_in_sorted_slabs(const State& s) {
   const int bands = band_count(s), t = sort.slab_thickness;
   const float* x = s.particles.pos(axis);
   const float* y = s.particles.pos(band_axis);
-  // 1 for a slab with a particle outside its tile's reach (parallel_max: no allocation).
-  const double broken = parallel_max(std::size_t(sort.slab_count), s.threads, [&](std::size_t slab) {
-    const int first = int(slab) * t, last = std::min(extent, first + t);
-    bool holds = true;
-    for (int band = 0; band < bands; ++band) {
-      const int first_row = bands > 1 ? band * t : 0;
-      const int last_row = bands > 1 ? std::min(rows, first_row + t) : rows;
-      for_each_tile_range(s, int(slab), band, bands, [&](std::size_t begin, std::size_t end) {
-        for (std::size_t q = begin; q < end; ++q) {
-          const int c = cell_coordinate(x[q], s.inv_h, extent), r = cell_coordinate(y[q], s.inv_h, rows);
-          holds &= c >= first - kSlabSlack && c < last + kSlabSlack;
-          holds &= r >= first_row - kSlabSlack && r < last_row + kSlabSlack;
-        }
-      });
-    }
-    return holds ? 0.0 : 1.0;
-  });
-  return broken == 0.0;
+  const int tiles = sort.slab_count * bands;
+  bool holds = true;  // a logical and: the same in any order
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(&& : holds) \
+    if (worth_a_region(s.threads, s.particles.count))
+  for (int tile = 0; tile < tiles; ++tile) {
+    const int slab = tile / bands, band = tile % bands;
+    const int first = slab * t, last = std::min(extent, first + t);
+    const int first_row = bands > 1 ? band * t : 0;
+    const int last_row = bands > 1 ? std::min(rows, first_row + t) : rows;
+    bool inside = true;
+    for_each_tile_range(s, slab, band, bands, [&](std::size_t begin, std::size_t end) {
+      for (std::size_t q = begin; q < end; ++q) {
+        const int c = cell_coordinate(x[q], s.inv_h, extent), r = cell_coordinate(y[q], s.inv_h, rows);
+        inside &= c >= first - kSlabSlack && c < last + kSlabSlack;
+        inside &= r >= first_row - kSlabSlack && r < last_row + kSlabSlack;
+      }
+    });
+    holds = holds && inside;
+  }
+  return holds;
 }
 
 // One parallel region: keys and histograms per chunk, the prefix sum per key
