@@ -106,16 +106,22 @@ FLIPBENCH_KERNEL void splat_batch(const State& s, double* sum, std::size_t begin
 
 namespace {
 
-// Inside a parallel region: zeroes the weight sums, splats the tiles colour by
-// colour, then turns the sums into rho/rho0 (cell types already classified).
-void estimate_density_in_team(State& s) {
+// Inside a parallel region, without a barrier: zeroes the weight sums.
+void zero_weight_sums_in_team(State& s) {
   double* sum = s.weight_sum.data.data();
-  team_for(s.cells.size(), [&](std::size_t i) { sum[i] = 0.0; });
+  team_for_nowait(s.cells.size(), [&](std::size_t i) { sum[i] = 0.0; });
+}
+
+// Inside a parallel region, after a barrier that follows the zeroing and the
+// classification: splats the tiles colour by colour, then turns the sums into
+// rho/rho0 (the region's end waits for it).
+void splat_in_team(State& s) {
+  double* sum = s.weight_sum.data.data();
   scatter_tiles(s, [&](std::size_t begin, std::size_t end) {
     for_each_batch(begin, end, [&](std::size_t first, int count) { splat_batch(s, sum, first, count); });
   });
   const double inv_n = 1.0 / s.config.particles_per_cell;
-  team_for(s.cells.size(), [&](std::size_t i) {
+  team_for_nowait(s.cells.size(), [&](std::size_t i) {
     const std::uint8_t type = s.cell_type[i];
     const double ghost = type == kFluid ? double(s.ghost_density[i]) : 0.0;
     s.density[i] = type == kSolid ? 0.0f : float(sum[i] * inv_n + ghost);
@@ -126,16 +132,22 @@ void estimate_density_in_team(State& s) {
 
 void estimate_density(State& s) {
 #pragma omp parallel num_threads(s.threads) if (density_in_parallel(s))
-  estimate_density_in_team(s);
+  {
+    zero_weight_sums_in_team(s);
+#pragma omp barrier
+    splat_in_team(s);
+  }
 }
 
-// The sort (its own region), then the classification and the splat in one.
+// The sort (its own region), then the classification and the splat in one
+// (the classification's cell loop ends with the barrier the splat needs).
 void density_estimate_stage(State& s) {
   sort_particles_by_cell(s);
 #pragma omp parallel num_threads(s.threads) if (density_in_parallel(s))
   {
+    zero_weight_sums_in_team(s);
     classify_in_team(s);
-    estimate_density_in_team(s);
+    splat_in_team(s);
   }
   s.classified = true;
 }

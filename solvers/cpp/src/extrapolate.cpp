@@ -1,5 +1,6 @@
 // Stage 6: extend the face velocities two layers into air, so that particles
 // near the surface read defined values (docs/method.md, "extrapolate").
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <vector>
@@ -37,10 +38,10 @@ inline bool any_valid_neighbour8(const std::uint8_t* v, std::size_t f, std::ptrd
 // all its faces: no step allocates.
 using PlaneUpdates = std::vector<std::vector<Update>>;
 
-PlaneUpdates& plane_updates(const Dims& d) {
+PlaneUpdates& plane_updates(std::size_t planes, std::size_t plane_faces) {
   thread_local PlaneUpdates kept;
-  if (kept.size() < std::size_t(d.nz)) kept.resize(std::size_t(d.nz));
-  for (std::vector<Update>& plane : kept) plane.reserve(std::size_t(d.nx + 1) * std::size_t(d.ny + 1));
+  if (kept.size() < planes) kept.resize(planes);
+  for (std::vector<Update>& plane : kept) plane.reserve(plane_faces);
   return kept;
 }
 
@@ -91,48 +92,68 @@ void scan_plane(const State& s, int a, int k, std::vector<Update>& found) {
   }
 }
 
-// Inside the stage's parallel region: component a's layers, plane by plane,
-// then (FLIP) u_old = u on the faces P2G did not sample, which gives them a
-// FLIP increment of zero.
-void extrapolate_component_in_team(State& s, int a, PlaneUpdates& updates) {
-  Field<float>& u = s.velocity[a];
-  const Dims d = u.dims;
-  std::uint8_t* valid = s.face_valid[a].data.data();
-  const std::uint8_t* flags = s.face_flags[a].data.data();
-  team_for(d.size(), [&](std::size_t f) { valid[f] = (flags[f] & kFaceFluidAdjacent) ? 1 : 0; });
+// The z planes of the three components as one list: plane p of the list is
+// plane p - first[a] of component a, for first[a] <= p < first[a + 1].
+struct PlaneList {
+  std::size_t first[4];
+  int component(std::size_t p) const { return p >= first[2] ? 2 : (p >= first[1] ? 1 : 0); }
+};
+
+// Inside the stage's parallel region: the valid flags, then each layer's scan
+// and writes over the planes of all three components at once (they are
+// independent), then (FLIP) u_old = u on the faces P2G did not sample, which
+// gives them a FLIP increment of zero.
+void extrapolate_in_team(State& s, const PlaneList& planes, PlaneUpdates& updates) {
+  for (int a = 0; a < 3; ++a) {
+    std::uint8_t* valid = s.face_valid[a].data.data();
+    const std::uint8_t* flags = s.face_flags[a].data.data();
+    team_for_nowait(s.velocity[a].size(), [&](std::size_t f) { valid[f] = (flags[f] & kFaceFluidAdjacent) ? 1 : 0; });
+  }
+#pragma omp barrier
   for (int layer = 0; layer < kLayers; ++layer) {
-    team_for(std::size_t(d.nz), [&](std::size_t k) { scan_plane(s, a, int(k), updates[k]); });
-    team_for(std::size_t(d.nz), [&](std::size_t k) {
-      for (const Update& update : updates[k]) {
+    team_for(planes.first[3], [&](std::size_t p) {
+      const int a = planes.component(p);
+      scan_plane(s, a, int(p - planes.first[a]), updates[p]);
+    });
+    team_for(planes.first[3], [&](std::size_t p) {
+      const int a = planes.component(p);
+      float* u = s.velocity[a].data.data();
+      std::uint8_t* valid = s.face_valid[a].data.data();
+      for (const Update& update : updates[p]) {
         u[update.face] = update.value;
         valid[update.face] = 1;
       }
     });
   }
   if (s.config.transfer != Transfer::flip) return;
-  const FaceAccumulator* acc = s.accumulator[a].data();
-  float* old = s.velocity_old[a].data.data();
-  team_for_nowait(d.size(), [&](std::size_t f) {
-    if (!(acc[f].weight > 0.0)) old[f] = u[f];
-  });
+  for (int a = 0; a < 3; ++a) {
+    const FaceAccumulator* acc = s.accumulator[a].data();
+    const float* u = s.velocity[a].data.data();
+    float* old = s.velocity_old[a].data.data();
+    team_for_nowait(s.velocity[a].size(), [&](std::size_t f) {
+      if (!(acc[f].weight > 0.0)) old[f] = u[f];
+    });
+  }
 }
 
 }  // namespace
 
 // One parallel region for the three components (each layer scans every face).
 void extrapolate_velocity(State& s) {
-  std::size_t faces = 0;
+  PlaneList planes{{0, 0, 0, 0}};
+  std::size_t faces = 0, widest = 0;
   for (int a = 0; a < 3; ++a) {
     const Dims d = s.velocity[a].dims;
     if (s.face_valid[a].size() != d.size()) s.face_valid[a] = Field<std::uint8_t>(d, 0);
+    planes.first[a + 1] = planes.first[a] + std::size_t(d.nz);
     faces += d.size();
+    widest = std::max(widest, std::size_t(d.nx) * std::size_t(d.ny));
   }
   // A named reference: a lambda running on another thread would see that
   // thread's own (empty) thread_local.
-  PlaneUpdates& updates = plane_updates(s.velocity[2].dims);
-  for (int a = 0; a < 2; ++a) plane_updates(s.velocity[a].dims);
+  PlaneUpdates& updates = plane_updates(planes.first[3], widest);
 #pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, kLayers * faces))
-  for (int a = 0; a < 3; ++a) extrapolate_component_in_team(s, a, updates);
+  extrapolate_in_team(s, planes, updates);
   // No-slip obstacles: ghost values inside them for G2P and advection (walls.hpp).
   write_obstacle_ghosts(s, s.velocity);
   if (s.config.transfer == Transfer::flip) write_obstacle_ghosts(s, s.velocity_old);

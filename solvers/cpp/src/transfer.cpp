@@ -127,7 +127,9 @@ void particles_to_grid(State& s) {
   // One region: zero the accumulators, scatter colour by colour, finish the faces.
 #pragma omp parallel num_threads(s.threads) if (scatter_in_parallel(s))
   {
-    for (auto& acc : s.accumulator) team_for(acc.size(), [&](std::size_t f) { acc[f] = FaceAccumulator{0.0, 0.0}; });
+    for (auto& acc : s.accumulator)
+      team_for_nowait(acc.size(), [&](std::size_t f) { acc[f] = FaceAccumulator{0.0, 0.0}; });
+#pragma omp barrier
     scatter_tiles(s, [&](std::size_t begin, std::size_t end) {
       if (apic) {
         for (std::size_t q = begin; q < end; ++q) scatter_particle_apic(s, q);
@@ -225,7 +227,7 @@ void grid_to_particles_flip(State& s, float* sampled) {
 #pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, n))
   {
     pair_flip_grid_in_team(s, r);
-    team_for((n + kBatch - 1) / kBatch, [&](std::size_t b) {
+    team_for_nowait((n + kBatch - 1) / kBatch, [&](std::size_t b) {
       const std::size_t begin = b * kBatch;
       g2p_flip_batch(s, sampled, r, walls, begin, int(std::min<std::size_t>(kBatch, n - begin)));
     });
