@@ -147,18 +147,21 @@ void sort_particles_by_cell(State& s) {
   sort.source.resize(n);
   sort.scratch.resize(n);
   sort.histogram.resize(keys * std::size_t(chunks));
-  std::array<std::uint32_t, kPrefixBlocks + 1> block_start{};
+  std::array<std::uint32_t, kPrefixBlocks> block_total{};
   const bool parallel = s.threads > 1 && n >= kMinParallelItems;
 #pragma omp parallel num_threads(s.threads) if (parallel)
   {
 #pragma omp for schedule(dynamic, 1)
     for (int c = 0; c < chunks; ++c) count_chunk(s, c, chunks);
 #pragma omp for schedule(static)
-    for (std::size_t b = 0; b < kPrefixBlocks; ++b) block_start[b + 1] = key_block_total(sort, keys, b, chunks);
-#pragma omp single
-    for (std::size_t b = 0; b < kPrefixBlocks; ++b) block_start[b + 1] += block_start[b];
+    for (std::size_t b = 0; b < kPrefixBlocks; ++b) block_total[b] = key_block_total(sort, keys, b, chunks);
+    // Each block adds up the totals before it itself (no serial step, no barrier).
 #pragma omp for schedule(static)
-    for (std::size_t b = 0; b < kPrefixBlocks; ++b) key_block_offsets(sort, keys, b, chunks, block_start[b]);
+    for (std::size_t b = 0; b < kPrefixBlocks; ++b) {
+      std::uint32_t start = 0;
+      for (std::size_t e = 0; e < b; ++e) start += block_total[e];
+      key_block_offsets(sort, keys, b, chunks, start);
+    }
 #pragma omp for schedule(dynamic, 1)
     for (int c = 0; c < chunks; ++c) place_chunk(sort, n, keys, c, chunks);
     const std::uint32_t* source = sort.source.data();
