@@ -147,7 +147,7 @@ void correct_density(State& s) {
   }
   PoissonWorkspace& ws = poisson_workspace(s);
   assemble_density_system(s, ws);
-  const SolveResult result = solve_pcg(ws, dc.solve, s.threads);
+  const SolveResult result = solve_pcg(ws, SolveKind::density, dc.solve, s.threads);
   st.dc_iterations = result.iterations;
   st.dc_residual = result.residual;
   if (result.iterations == 0) return;  // q = 0: nothing moves

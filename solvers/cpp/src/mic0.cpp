@@ -13,22 +13,35 @@ constexpr double kMicSafety = 0.25;  // sigma: fall back to the plain diagonal b
 
 // z = M^-1 r with M = (L D^-1/2)(L D^-1/2)^T, on the unknowns [begin, end) of
 // one pipeline stage. Uncoupled neighbours point at the zero sentinel (precon,
-// q and z are 0 there); q holds the forward result (it is free between matvecs).
-void forward_sweep(PoissonWorkspace& ws, std::size_t begin, std::size_t end) {
+// w and z are 0 there); w holds the forward result (A z of the previous
+// application is read by the update at i just before the sweep overwrites it).
+template <bool Update>
+void forward_sweep_impl(PoissonWorkspace& ws, std::size_t begin, std::size_t end, CgUpdate u) {
   const std::int32_t* nb = ws.neighbours.data();
   const double* precon = ws.precon.data();
-  const double* r = ws.r.data();
-  double* q = ws.q.data();
+  const double* z = ws.z.data();
+  double *r = ws.r.data(), *w = ws.w.data(), *x = ws.xc.data(), *s = ws.s.data(), *q = ws.q.data();
   for (std::size_t i = begin; i < end; ++i) {
+    if (Update) {  // apply_cg_update, on the raw arrays
+      s[i] = z[i] + u.beta * s[i];
+      q[i] = w[i] + u.beta * q[i];
+      x[i] += u.alpha * s[i];
+      r[i] -= u.alpha * q[i];
+    }
     const std::int32_t* k = nb + 6 * i;
-    q[i] = (r[i] + precon[k[0]] * q[k[0]] + precon[k[2]] * q[k[2]] + precon[k[4]] * q[k[4]]) * precon[i];
+    w[i] = (r[i] + precon[k[0]] * w[k[0]] + precon[k[2]] * w[k[2]] + precon[k[4]] * w[k[4]]) * precon[i];
   }
+}
+
+void forward_sweep(PoissonWorkspace& ws, std::size_t begin, std::size_t end, const CgUpdate* update) {
+  if (update) forward_sweep_impl<true>(ws, begin, end, *update);
+  else forward_sweep_impl<false>(ws, begin, end, CgUpdate{});
 }
 
 void backward_sweep(PoissonWorkspace& ws, std::size_t begin, std::size_t end) {
   const std::int32_t* nb = ws.neighbours.data();
   const double* precon = ws.precon.data();
-  const double* q = ws.q.data();
+  const double* q = ws.w.data();
   double* z = ws.z.data();
   for (std::size_t i = end; i-- > begin;) {
     const std::int32_t* k = nb + 6 * i;
@@ -98,7 +111,8 @@ void plan_sweeps(PoissonWorkspace& ws, int parts) {
 }
 
 // Part `t` of the `sweep`-th preconditioner application (counted from 0).
-FLIPBENCH_KERNEL void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep) {
+FLIPBENCH_KERNEL void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep,
+                                        const CgUpdate* update) {
   const int nz = ws.dims.nz;
   const std::uint32_t* bound = ws.sweep_bounds.data();
   std::atomic<long>& forward = ws.progress[std::size_t(t)].planes;
@@ -107,7 +121,7 @@ FLIPBENCH_KERNEL void precondition_part(PoissonWorkspace& ws, int t, int parts, 
   for (int k = 0; k < nz; ++k) {
     if (t > 0) wait_for(ws.progress[std::size_t(t - 1)].planes, done_before + k + 1);
     const std::size_t at = std::size_t(k) * parts + t;
-    forward_sweep(ws, bound[at], bound[at + 1]);
+    forward_sweep(ws, bound[at], bound[at + 1], update);
     forward.store(done_before + k + 1, std::memory_order_release);
   }
   for (int k = nz; k-- > 0;) {

@@ -18,11 +18,26 @@ void build_incomplete_cholesky(PoissonWorkspace& ws, double tau);
 // precondition_part.
 void plan_sweeps(PoissonWorkspace& ws, int parts);
 
+// One CG step on unknown i, fused into the sweep that first reads r[i]
+// (poisson.cpp, Chronopoulos-Gear CG): s = z + beta s, q = w + beta q (= A s),
+// x += alpha s, r -= alpha q.
+struct CgUpdate {
+  double alpha = 0.0, beta = 0.0;
+};
+
+inline void apply_cg_update(PoissonWorkspace& ws, const CgUpdate& u, std::size_t i) {
+  ws.s[i] = ws.z[i] + u.beta * ws.s[i];
+  ws.q[i] = ws.w[i] + u.beta * ws.q[i];
+  ws.xc[i] += u.alpha * ws.s[i];
+  ws.r[i] -= u.alpha * ws.q[i];
+}
+
 // Part `t` of the `sweep`-th preconditioner application (counted from 0):
-// reads ws.r, writes ws.z (and ws.q as scratch). Its definition carries
+// applies `update` (if any) to each unknown of its part just before reading
+// its r, then writes ws.z (and ws.w as scratch). Its definition carries
 // FLIPBENCH_KERNEL; declared plain here, a caller in another file calls the
 // loader-resolved symbol (with the attribute GCC would reference the clones,
 // which are local to mic0.cpp).
-void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep);
+void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep, const CgUpdate* update);
 
 }  // namespace flipcore

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <atomic>
 #include <cmath>
+#include <thread>
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -15,7 +17,7 @@ namespace flipcore {
 namespace {
 
 // Below this many unknowns the solve runs on one thread: a CG iteration has
-// five barriers and two pipelined sweeps, which cost more than they share out
+// two barriers and two pipelined sweeps, which cost more than they share out
 // on a system of a few thousand unknowns.
 constexpr std::size_t kParallelUnknowns = 4096;
 
@@ -31,17 +33,6 @@ void multiply(const PoissonWorkspace& ws, const std::vector<double>& in, std::ve
 // thread t of `parts` fills its share of the block partials; after a barrier,
 // sum_blocks adds them in block order on every thread.
 std::size_t block_count(std::size_t m) { return (m + kReductionBlock - 1) / kReductionBlock; }
-
-template <typename Term>
-void block_partials(std::vector<double>& partial, std::size_t m, int t, int parts, Term term) {
-  const std::size_t blocks = block_count(m);
-  for (std::size_t b = blocks * t / parts; b < blocks * (t + 1) / parts; ++b) {
-    const std::size_t end = std::min(m, (b + 1) * kReductionBlock);
-    double sum = 0.0;
-    for (std::size_t i = b * kReductionBlock; i < end; ++i) sum += term(i);
-    partial[b] = sum;
-  }
-}
 
 double sum_blocks(const std::vector<double>& partial, std::size_t m) {
   double total = 0.0;
@@ -76,7 +67,7 @@ void PoissonWorkspace::reset(const Dims& d, double diagonal_shift) {
   if (cells.capacity() < n) {
     cells.reserve(n);
     neighbours.reserve(6 * n);
-    for (std::vector<double>* v : {&diagonal, &precon, &xc, &bc, &r, &z, &s, &q}) v->reserve(n + 1);
+    for (std::vector<double>* v : {&diagonal, &precon, &xc, &bc, &r, &z, &s, &q, &w}) v->reserve(n + 1);
     for (std::vector<double>& p : partial) p.reserve(n / kReductionBlock + 1);
   }
 }
@@ -135,7 +126,7 @@ void PoissonWorkspace::finalize(int threads) {
     if (compact[i] < 0) compact[i] = std::int32_t(m);  // off the unknowns: the sentinel
   neighbours.assign(6 * m, std::int32_t(m));
   diagonal.assign(m, 0.0);
-  for (std::vector<double>* v : {&precon, &xc, &bc, &r, &z, &s, &q}) v->assign(m + 1, 0.0);
+  for (std::vector<double>* v : {&precon, &xc, &bc, &r, &z, &s, &q, &w}) v->assign(m + 1, 0.0);
   parallel_for(m, threads, [&](std::size_t n) {
     const std::size_t i = cells[n];
     int count = 0;
@@ -152,65 +143,113 @@ void PoissonWorkspace::finalize(int threads) {
 
 namespace {
 
-// One CG iteration loop on thread t of `parts` (inside the parallel region).
-// Every thread computes the same scalars from the same block sums, so all
-// take the same branches; barriers separate the steps that read other
-// threads' entries.
+// A barrier for the solve's threads that spins briefly, then yields: it does
+// not sleep in the kernel as an OpenMP barrier does under
+// OMP_WAIT_POLICY=passive, which costs more than a small solve's iteration.
+class SpinBarrier {
+ public:
+  // Before the threads use it (the team size is known inside the region).
+  void set_parts(int parts) { parts_ = parts; }
+  void wait() {
+    if (parts_ == 1) return;
+    const long generation = generation_.load(std::memory_order_acquire);
+    if (arrived_.fetch_add(1, std::memory_order_acq_rel) + 1 == parts_) {
+      arrived_.store(0, std::memory_order_relaxed);
+      generation_.fetch_add(1, std::memory_order_release);
+      return;
+    }
+    for (int spins = 0; generation_.load(std::memory_order_acquire) == generation; ++spins)
+      if (spins > 256) std::this_thread::yield();
+  }
+
+ private:
+  int parts_ = 1;
+  alignas(64) std::atomic<int> arrived_{0};
+  alignas(64) std::atomic<long> generation_{0};
+};
+
+// The preconditioned CG of Chronopoulos and Gear (1989) on thread t of
+// `parts` (inside the parallel region): the same iterates as textbook CG in
+// exact arithmetic, but the three dot products of an iteration, r.z, (Az).z
+// and r.r, are taken in one pass after z = M^-1 r, and the direction update
+// s = z + beta s, q = A s = w + beta q, x += alpha s, r -= alpha q runs inside
+// the preconditioner's forward sweep (mic0.cpp), so an iteration has two
+// barriers instead of five. Every thread computes the same scalars from the
+// same block sums, so all take the same branches. The convergence test is the
+// textbook one, ||r|| <= target on the recursively updated residual (the
+// final residual is recomputed from x by solve_pcg).
 // `warm`: x holds the starting guess and q = A x (else x = 0).
 FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& settings, double target, bool warm,
-                                   int t, int parts) {
+                                   int t, int parts, SpinBarrier& barrier) {
   const std::size_t m = ws.cells.size();
   const bool precondition = settings.preconditioner != Preconditioner::none;
   const Range own = share(m, t, parts);
   const std::int32_t* nb = ws.neighbours.data();
-  double *x = ws.xc.data(), *r = ws.r.data(), *z = ws.z.data(), *s = ws.s.data(), *q = ws.q.data();
+  double *r = ws.r.data(), *z = ws.z.data(), *s = ws.s.data(), *q = ws.q.data(), *w = ws.w.data();
   const double* diagonal = ws.diagonal.data();
   long sweep = 0;
-  auto apply_preconditioner = [&] {
-    if (precondition) precondition_part(ws, t, parts, sweep++);
-    else
-      for (std::size_t i = own.begin; i < own.end; ++i) z[i] = r[i];
+  // z = M^-1 r, after `update` (nullptr: none) on every unknown.
+  auto apply_preconditioner = [&](const CgUpdate* update) {
+    if (precondition) {
+      precondition_part(ws, t, parts, sweep++, update);
+    } else {
+      for (std::size_t i = own.begin; i < own.end; ++i) {
+        if (update) apply_cg_update(ws, *update, i);
+        z[i] = r[i];
+      }
+    }
   };
-  if (warm) {
-    for (std::size_t i = own.begin; i < own.end; ++i) r[i] = ws.bc[i] - q[i];
-  } else {
-    for (std::size_t i = own.begin; i < own.end; ++i) r[i] = ws.bc[i];
+  // w = A z and the block partials of r.z, w.z, r.r, in one pass over this
+  // thread's blocks (each block summed in index order, as deterministic_sum).
+  const std::size_t blocks = block_count(m);
+  auto multiply_and_dots = [&] {
+    for (std::size_t b = blocks * t / parts; b < blocks * (t + 1) / parts; ++b) {
+      const std::size_t end = std::min(m, (b + 1) * kReductionBlock);
+      double rz = 0.0, wz = 0.0, rr = 0.0;
+      for (std::size_t n = b * kReductionBlock; n < end; ++n) {
+        const std::int32_t* k = nb + 6 * n;
+        const double wn = diagonal[n] * z[n] - ((z[k[0]] + z[k[1]]) + (z[k[2]] + z[k[3]]) + (z[k[4]] + z[k[5]]));
+        w[n] = wn;
+        rz += r[n] * z[n];
+        wz += wn * z[n];
+        rr += r[n] * r[n];
+      }
+      ws.partial[0][b] = rz;
+      ws.partial[1][b] = wz;
+      ws.partial[2][b] = rr;
+    }
+  };
+  for (std::size_t i = own.begin; i < own.end; ++i) {
+    r[i] = warm ? ws.bc[i] - q[i] : ws.bc[i];
+    s[i] = 0.0;
+    q[i] = 0.0;
   }
-#pragma omp barrier
-  apply_preconditioner();
-#pragma omp barrier
-  for (std::size_t i = own.begin; i < own.end; ++i) s[i] = z[i];
-  block_partials(ws.partial[2], m, t, parts, [&](std::size_t i) { return r[i] * z[i]; });
-#pragma omp barrier
-  double sigma = sum_blocks(ws.partial[2], m);
+  barrier.wait();
+  apply_preconditioner(nullptr);
+  barrier.wait();
+  multiply_and_dots();
+  barrier.wait();
+  double rz = sum_blocks(ws.partial[0], m);
+  if (std::sqrt(sum_blocks(ws.partial[2], m)) <= target) return 0;
+  double sq = sum_blocks(ws.partial[1], m);  // s.As with s = z
+  CgUpdate step;
   int iterations = 0;
   for (int it = 1; it <= settings.max_iterations; ++it) {
-    for (std::size_t n = own.begin; n < own.end; ++n) {
-      const std::int32_t* k = nb + 6 * n;
-      q[n] = diagonal[n] * s[n] - ((s[k[0]] + s[k[1]]) + (s[k[2]] + s[k[3]]) + (s[k[4]] + s[k[5]]));
-    }
-    block_partials(ws.partial[0], m, t, parts, [&](std::size_t i) { return s[i] * q[i]; });
-#pragma omp barrier
-    const double sq = sum_blocks(ws.partial[0], m);
     if (!(sq > 0.0)) break;  // breakdown: the direction carries no energy
-    const double alpha = sigma / sq;
-    for (std::size_t i = own.begin; i < own.end; ++i) {
-      x[i] += alpha * s[i];
-      r[i] -= alpha * q[i];
-    }
-    block_partials(ws.partial[1], m, t, parts, [&](std::size_t i) { return r[i] * r[i]; });
-#pragma omp barrier
+    step.alpha = rz / sq;
+    // Each thread has read the partials before any writes the next ones: the
+    // barrier after the sweeps separates them.
+    apply_preconditioner(&step);
+    barrier.wait();
+    multiply_and_dots();
+    barrier.wait();
     iterations = it;
-    if (std::sqrt(sum_blocks(ws.partial[1], m)) <= target) break;
-    apply_preconditioner();
-#pragma omp barrier
-    block_partials(ws.partial[2], m, t, parts, [&](std::size_t i) { return r[i] * z[i]; });
-#pragma omp barrier
-    const double sigma_new = sum_blocks(ws.partial[2], m);
-    const double beta = sigma_new / sigma;
-    sigma = sigma_new;
-    for (std::size_t i = own.begin; i < own.end; ++i) s[i] = z[i] + beta * s[i];
-#pragma omp barrier
+    if (std::sqrt(sum_blocks(ws.partial[2], m)) <= target) break;
+    const double rz_new = sum_blocks(ws.partial[0], m);
+    step.beta = rz_new / rz;
+    // s_new.A s_new = z.Az - beta^2 s.As, with beta s.As = rz_new / alpha.
+    sq = sum_blocks(ws.partial[1], m) - step.beta * rz_new / step.alpha;
+    rz = rz_new;
   }
   return iterations;
 }
@@ -218,18 +257,18 @@ FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& se
 constexpr long kProbeEvery = 16;
 
 // Whether this solve runs on all threads (see PoissonWorkspace::cost_ns).
-bool choose_parallel(PoissonWorkspace& ws) {
-  const long n = ws.solves++;
-  if (ws.cost_ns[1] == 0.0) return true;
-  if (ws.cost_ns[0] == 0.0) return false;
-  const bool faster = ws.cost_ns[1] < ws.cost_ns[0];
+bool choose_parallel(PoissonWorkspace::Tuning& tuning) {
+  const long n = tuning.solves++;
+  if (tuning.cost_ns[1] == 0.0) return true;
+  if (tuning.cost_ns[0] == 0.0) return false;
+  const bool faster = tuning.cost_ns[1] < tuning.cost_ns[0];
   return n % kProbeEvery == 0 ? !faster : faster;
 }
 
-void record_cost(PoissonWorkspace& ws, bool parallel, double ns, int iterations, std::size_t m) {
+void record_cost(PoissonWorkspace::Tuning& tuning, bool parallel, double ns, int iterations, std::size_t m) {
   if (iterations < 1) return;
   const double cost = ns / (double(iterations) * double(m));
-  double& average = ws.cost_ns[parallel];
+  double& average = tuning.cost_ns[parallel];
   average = average == 0.0 ? cost : 0.7 * average + 0.3 * cost;
 }
 
@@ -260,11 +299,13 @@ bool load_guess(PoissonWorkspace& ws, const float* guess, int threads) {
 
 }  // namespace
 
-SolveResult solve_pcg(PoissonWorkspace& ws, const SolveSettings& settings, int threads, const float* guess) {
+SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings& settings, int threads,
+                      const float* guess) {
   SolveResult result;
   const std::size_t m = ws.cells.size();
+  PoissonWorkspace::Tuning& tuning = ws.tuning[int(kind)];
   if (m < kParallelUnknowns) threads = 1;
-  const bool parallel = threads > 1 && choose_parallel(ws);
+  const bool parallel = threads > 1 && choose_parallel(tuning);
   if (!parallel) threads = 1;
   const auto start = std::chrono::steady_clock::now();
   // The pipeline needs as many y rows as parts; a thread the OS withholds
@@ -279,6 +320,7 @@ SolveResult solve_pcg(PoissonWorkspace& ws, const SolveSettings& settings, int t
     build_incomplete_cholesky(ws, settings.preconditioner == Preconditioner::mic0 ? kMicTau : 0.0);
   for (std::vector<double>& p : ws.partial) p.resize(std::max(p.size(), block_count(m)));
   const double target = settings.tolerance * b_norm;
+  SpinBarrier barrier;
 #pragma omp parallel num_threads(threads) if (threads > 1)
   {
     int parts = 1, t = 0;
@@ -287,12 +329,15 @@ SolveResult solve_pcg(PoissonWorkspace& ws, const SolveSettings& settings, int t
     t = omp_get_thread_num();
 #endif
 #pragma omp single
-    plan_sweeps(ws, parts);
-    const int iterations = cg_iterations(ws, settings, target, result.warm, t, parts);
+    {
+      plan_sweeps(ws, parts);
+      barrier.set_parts(parts);
+    }
+    const int iterations = cg_iterations(ws, settings, target, result.warm, t, parts, barrier);
     if (t == 0) result.iterations = iterations;
   }
   if (m >= kParallelUnknowns)
-    record_cost(ws, parallel, double(std::chrono::duration_cast<std::chrono::nanoseconds>(
+    record_cost(tuning, parallel, double(std::chrono::duration_cast<std::chrono::nanoseconds>(
                                           std::chrono::steady_clock::now() - start).count()),
                 result.iterations, m);
   multiply(ws, ws.xc, ws.q, 1);

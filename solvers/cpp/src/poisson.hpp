@@ -20,6 +20,9 @@ namespace flipcore {
 // Neighbour bits: 2*axis for the lower neighbour, 2*axis+1 for the upper one.
 constexpr std::uint8_t neighbour_bit(int axis, int upper) { return std::uint8_t(1u << (2 * axis + upper)); }
 
+// Which system a solve is: each keeps its own thread-count tuning.
+enum class SolveKind { pressure = 0, density = 1, viscosity = 2 };
+
 struct PoissonWorkspace {
   Dims dims;
   double shift = 0.0;
@@ -35,7 +38,9 @@ struct PoissonWorkspace {
   // when not coupled. Every compact vector has a zero sentinel at index m, so
   // the sweeps and the matvec add it instead of branching.
   std::vector<std::int32_t> neighbours;
-  std::vector<double> diagonal, precon, xc, bc, r, z, s, q;
+  // CG vectors (Chronopoulos-Gear, poisson.cpp): x, r, z = M^-1 r, w = A z,
+  // the direction s and q = A s; w also holds the forward sweep's result.
+  std::vector<double> diagonal, precon, xc, bc, r, z, s, q, w;
   // Parallel solve: the split of the box's y rows between the sweep pipeline's
   // parts, the compact range of each (z plane, part), per-block dot partials
   // and each part's progress through the sweeps.
@@ -48,13 +53,17 @@ struct PoissonWorkspace {
   };
   std::unique_ptr<Progress[]> progress;
   int progress_parts = 0;
-  // Measured cost (ns per iteration per unknown, moving average) of the solve
-  // on one thread [0] and on all [1]: each solve takes the cheaper, and every
-  // kProbeEvery-th solve re-measures the other (on a shared machine a thread
-  // that waits at a barrier for a descheduled partner can make the parallel
-  // solve the slower one). Either gives the same bits.
-  double cost_ns[2] = {0.0, 0.0};
-  long solves = 0;
+  // Per kind of solve (they differ in size and in how often they run):
+  // measured cost (ns per iteration per unknown, moving average) on one thread
+  // [0] and on all [1]. Each solve takes the cheaper, and every kProbeEvery-th
+  // solve of its kind re-measures the other (on a shared machine a thread that
+  // waits at a barrier for a descheduled partner can make the parallel solve
+  // the slower one). Either gives the same bits.
+  struct Tuning {
+    double cost_ns[2] = {0.0, 0.0};
+    long solves = 0;
+  };
+  Tuning tuning[3];  // indexed by SolveKind
 
   // Sizes the box arrays for `d` and clears them; keeps capacity.
   void reset(const Dims& d, double diagonal_shift);
@@ -75,7 +84,7 @@ struct SolveResult {
 // `guess`: box values of a starting x (nullptr: start from 0), scaled to its
 // best multiple in the A-norm (poisson.cpp load_guess); either way the solve
 // stops at the same ||r|| <= tolerance ||b||.
-SolveResult solve_pcg(PoissonWorkspace& ws, const SolveSettings& settings, int threads,
+SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings& settings, int threads,
                       const float* guess = nullptr);
 
 }  // namespace flipcore

@@ -84,7 +84,7 @@ void project_pressure(State& s) {
   // The previous step's pressure (0 where a cell was not fluid): a fluid that
   // changes little between steps needs few iterations from there.
   const float* guess = s.config.pressure_warm_start ? s.pressure.data.data() : nullptr;
-  const SolveResult result = solve_pcg(ws, s.config.pressure, s.threads, guess);
+  const SolveResult result = solve_pcg(ws, SolveKind::pressure, s.config.pressure, s.threads, guess);
   s.stats.pressure_iterations = result.iterations;
   s.stats.pressure_residual = result.residual;
   parallel_for(s.cells.size(), s.threads, [&](std::size_t c) { s.pressure[c] = float(ws.x[c]); });

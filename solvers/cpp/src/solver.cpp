@@ -66,7 +66,7 @@ MemoryUse memory_use(const State& s) {
   if (s.poisson) {
     const PoissonWorkspace& w = *s.poisson;
     g += bytes(w.open) + bytes(w.unknown) + bytes(w.cells) + bytes(w.compact) + bytes(w.neighbours);
-    for (const std::vector<double>* v : {&w.x, &w.b, &w.diagonal, &w.precon, &w.xc, &w.bc, &w.r, &w.z, &w.s, &w.q})
+    for (const std::vector<double>* v : {&w.x, &w.b, &w.diagonal, &w.precon, &w.xc, &w.bc, &w.r, &w.z, &w.s, &w.q, &w.w})
       g += bytes(*v);
   }
   m.grid_bytes = g;

@@ -64,7 +64,7 @@ int diffuse_implicit(State& s, int a, double nu_dt_over_h2) {
   // A ghost -u at distance h: (u - (-u)) puts 2 on the diagonal per ghost.
   const std::vector<std::uint8_t>& ghosts = ghost_counts(s, a, ws);
   for (std::size_t m = 0; m < ghosts.size(); ++m) ws.diagonal[m] += 2.0 * ghosts[m];
-  const SolveResult result = solve_pcg(ws, s.config.viscosity_solve, s.threads);
+  const SolveResult result = solve_pcg(ws, SolveKind::viscosity, s.config.viscosity_solve, s.threads);
   if (result.iterations > 0)
     for (std::uint32_t f : ws.cells) u[f] = float(ws.x[f]);
   return result.iterations;
