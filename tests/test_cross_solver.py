@@ -140,3 +140,43 @@ def test_other_options_agree_on_positions_velocities_and_pressures_after_10_step
         "pressure": relative_error(cpp.pressure, python.pressure),
     }
     assert max(errors.values()) <= 1e-4, errors
+
+
+#: pressure.warm_start: both solvers start each pressure CG from the best multiple of the last
+#: step's float32 pressure (docs/method.md stage 5).
+WARM_START = ["pressure.warm_start=true"]
+WARM_VARIANTS = {
+    "dam_break_pic_euler": ("small_dam_break", PIC_EULER + WARM_START),
+    "dam_break_flip_rk2": ("small_dam_break", ["transfer.scheme=flip", "advection=rk2"] + TIGHT + WARM_START),
+    "blob_correction_always": ("small_dense_blob", PIC_EULER + WARM_START + ["density_correction.mode=always"]),
+}
+
+
+def pressure_iterations(solver, steps: int) -> list[int]:
+    return [solver.step()["pressure_iterations"] for _ in range(steps)]
+
+
+@pytest.mark.parametrize("variant", sorted(WARM_VARIANTS))
+def test_warm_started_pressure_agrees_and_saves_iterations_in_both_solvers(variant):
+    """Both warm-started solvers agree as the cold ones do (positions, velocities, pressures to
+    1e-4 after 10 steps) and take the same pressure iterations step by step (the same start);
+    each needs fewer over the 10 steps than its own cold start, and the first step (guess 0)
+    is the cold start's."""
+    scene, overrides = WARM_VARIANTS[variant]
+    case, cpp, python = both_solvers(scene, overrides)
+    warm = {s.name: pressure_iterations(s, 10) for s in (cpp, python)}
+    size = np.asarray(case.domain.size)
+    x_cpp, x_py = in_input_order(cpp, cpp.positions), in_input_order(python, python.positions)
+    errors = {
+        "positions": float((np.abs(x_cpp - x_py) / size).max()),
+        "velocities": relative_error(in_input_order(cpp, cpp.velocities), in_input_order(python, python.velocities)),
+        "pressure": relative_error(cpp.pressure, python.pressure),
+    }
+    assert max(errors.values()) <= 1e-4, errors
+    assert warm["cpp"] == warm["python"]
+    cold_overrides = [o for o in overrides if o not in WARM_START]
+    _, cpp_cold, python_cold = both_solvers(scene, cold_overrides)
+    for solver in (cpp_cold, python_cold):
+        cold = pressure_iterations(solver, 10)
+        assert warm[solver.name][0] == cold[0], (solver.name, warm[solver.name], cold)
+        assert sum(warm[solver.name]) < sum(cold), (solver.name, warm[solver.name], cold)

@@ -29,7 +29,7 @@ from .base import (
 )
 from .case import Case, estimated_particles
 from .checks import COMPARABLE_COLUMNS, Checks, Dam, Measurements, ReferenceCheck, ReferenceName
-from .method import DensityCorrection, Output, Solve, Time, Transfer, ViscositySolver
+from .method import DensityCorrection, Output, PressureSolve, Solve, Time, Transfer, ViscositySolver
 from .scene import (
     Boundary,
     Box,
@@ -45,6 +45,6 @@ __all__ = [
     "COMPARABLE_COLUMNS", "MAX_OUTPUTS", "MAX_VISCOSITY_SUBSTEPS", "SCHEMA_VERSION", "Boundary", "Bounded",
     "Bounded3", "Box", "Case", "Checks", "Dam", "DensityCorrection", "Domain", "DomainSize", "Effect",
     "FiniteFloat", "FluidShape", "InitialVelocity", "Length", "Measurements", "Obstacle", "Output",
-    "Physics", "PositiveFloat", "ReferenceCheck", "ReferenceName", "Solve", "SolverName", "Strict", "Time",
+    "Physics", "PositiveFloat", "PressureSolve", "ReferenceCheck", "ReferenceName", "Solve", "SolverName", "Strict", "Time",
     "Transfer", "Vec3", "ViscositySolver", "WallCondition", "estimated_particles",
 ]

@@ -10,7 +10,7 @@ from pydantic import ConfigDict, Field, field_validator
 from ..vocabulary import SOLVER_NAMES
 from .base import Effect, SolverName, Strict
 from .checks import Checks, Measurements
-from .method import DensityCorrection, Output, Solve, Time, Transfer, ViscositySolver
+from .method import DensityCorrection, Output, PressureSolve, Time, Transfer, ViscositySolver
 from .scene import Boundary, Domain, FluidShape, InitialVelocity, Obstacle, Physics
 
 
@@ -48,7 +48,7 @@ class Case(Strict):
         "rk2", description="`euler` moves with the particle velocity; `rk2` through the grid."
     )
     density_correction: DensityCorrection = Field(default_factory=DensityCorrection)
-    pressure: Solve = Field(default_factory=Solve)
+    pressure: PressureSolve = Field(default_factory=PressureSolve)
     viscosity_solver: ViscositySolver = Field(default_factory=ViscositySolver)
     time: Time = Field(default_factory=Time)
     output: Output = Field(default_factory=Output)

@@ -126,6 +126,7 @@ Config config_from_dict(const nb::dict& d) {
   if (c.density_correction.resample) c.density_correction.resample_above = get<double>(dc, "resample_above", "density_correction.");
   c.density_correction.solve = get_solve(dc, "density_correction.");
   c.pressure = get_solve(get_dict(d, "pressure"), "pressure.");
+  c.pressure_warm_start = get<bool>(get_dict(d, "pressure"), "warm_start", "pressure.");
   const nb::dict visc = get_dict(d, "viscosity_solver");
   c.viscosity_solve = get_solve(visc, "viscosity_solver.");
   c.viscosity_method = parse_viscosity_method(get<std::string>(visc, "method", "viscosity_solver."));
@@ -187,7 +188,9 @@ nb::dict default_config() {
   dc["sides"] = s.sides == DensitySides::two_sided ? "two_sided" : "compress_only";
   dc["resample_above"] = s.resample ? nb::cast(s.resample_above) : nb::none();
   d["density_correction"] = dc;
-  d["pressure"] = solve_dict(c.pressure);
+  nb::dict pressure = solve_dict(c.pressure);
+  pressure["warm_start"] = c.pressure_warm_start;
+  d["pressure"] = pressure;
   nb::dict visc = solve_dict(c.viscosity_solve);
   visc["method"] = c.viscosity_method == ViscosityMethod::implicit ? "implicit" : "explicit";
   d["viscosity_solver"] = visc;

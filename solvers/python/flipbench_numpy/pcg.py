@@ -1,10 +1,11 @@
 """Preconditioned conjugate gradient on 7-point stencil matrices (float64).
 
 Semantics of docs/method.md stage 5, shared by the pressure, density and
-viscosity solves: start from x = 0; stop when ||r||_2 <= tol * ||b||_2 (the
-recursively updated residual) or after `max_iterations`; ||b|| = 0 gives
-x = 0 in 0 iterations; the reported residual is ||b - A x|| / ||b||
-recomputed from the final iterate.
+viscosity solves: start from x = 0, or from the best multiple of a guess
+(`pcg(..., guess=)`, the pressure's warm start); stop when ||r||_2 <= tol *
+||b||_2 (the recursively updated residual, tested before each iteration) or
+after `max_iterations`; ||b|| = 0 gives x = 0 in 0 iterations; the reported
+residual is ||b - A x|| / ||b|| recomputed from the final iterate.
 
 Preconditioner: MIC(0) (tau = 0.97, safety sigma = 0.25) or IC(0) (tau = 0)
 in the lexicographic order of `grid.flat_index` (Bridson, "Fluid Simulation
@@ -153,13 +154,35 @@ def _norm(a: np.ndarray) -> float:
     return float(np.sqrt(_dot(a, a)))
 
 
-def pcg(csr, b: np.ndarray, precondition, tolerance: float, max_iterations: int) -> SolveResult:
-    """Conjugate gradient with the stopping rule of docs/method.md stage 5."""
+def scaled_guess(csr, b: np.ndarray, guess: np.ndarray) -> np.ndarray | None:
+    """alpha g with alpha = (g.b) / (g.A g), the multiple of the guess g nearest the
+    solution in the A-norm (never farther from it than x = 0); None when g carries
+    nothing (g.b = 0 or g.A g <= 0)."""
+    g = np.asarray(guess, dtype=np.float64)
+    gb, gag = _dot(g, b), _dot(g, csr @ g)
+    if not gag > 0.0 or gb == 0.0:
+        return None
+    return (gb / gag) * g
+
+
+def pcg(csr, b: np.ndarray, precondition, tolerance: float, max_iterations: int,
+        guess: np.ndarray | None = None) -> SolveResult:
+    """Conjugate gradient with the stopping rule of docs/method.md stage 5.
+
+    `guess` (on the unknowns): start from its best multiple (`scaled_guess`).
+    """
     x = np.zeros_like(b)
     b_norm = _norm(b)
     if b_norm == 0.0:
         return SolveResult(x, 0, 0.0)
-    r = b.copy()
+    start = scaled_guess(csr, b, guess) if guess is not None else None
+    if start is not None:
+        x = start
+        r = b - csr @ x
+    else:
+        r = b.copy()
+    if _norm(r) <= tolerance * b_norm:
+        return SolveResult(x, 0, _norm(b - csr @ x) / b_norm)
     z = precondition(r)
     p = z.copy()
     rz = _dot(r, z)
@@ -192,13 +215,15 @@ class LinearSystem:
         self.csr = matrix.to_csr(self.cells)
         self.precondition = make_preconditioner(matrix, self.csr, self.cells, preconditioner)
 
-    def solve(self, rhs: np.ndarray, settings) -> tuple[np.ndarray, SolveResult]:
+    def solve(self, rhs: np.ndarray, settings, guess: np.ndarray | None = None) -> tuple[np.ndarray, SolveResult]:
         """x for A x = rhs on the unknowns, as a 3D array (0 elsewhere).
 
-        `settings` is a schema `Solve` (tolerance, max_iterations).
+        `settings` is a schema `Solve` (tolerance, max_iterations); `guess`, a
+        3D array like rhs, is the start (`pcg`).
         """
+        start = flatten(guess)[self.cells] if guess is not None else None
         result = pcg(self.csr, flatten(rhs)[self.cells], self.precondition,
-                     settings.tolerance, settings.max_iterations)
+                     settings.tolerance, settings.max_iterations, start)
         full = np.zeros(rhs.size)
         full[self.cells] = result.x
         return full.reshape(rhs.shape, order="F"), result

@@ -91,8 +91,9 @@ class PoissonSolver:
             self._systems[key] = pcg.LinearSystem(poisson_matrix(self.grid, solve), preconditioner)
         return self._systems[key]
 
-    def solve(self, solve: np.ndarray, rhs: np.ndarray, settings):
-        """x on the solve cells (0 elsewhere) for the matrix above and h^2 * rhs.
+    def solve(self, solve: np.ndarray, rhs: np.ndarray, settings, guess: np.ndarray | None = None):
+        """x on the solve cells (0 elsewhere) for the matrix above and h^2 * rhs,
+        started from the best multiple of `guess` (cell-shaped) if given (pcg.pcg).
 
         A closed set's rhs loses its mean first: the density solve's
         clamped error (method.md stage 2) does not sum to zero, and without this the pinned
@@ -102,7 +103,7 @@ class PoissonSolver:
         system = self.system(solve, settings.preconditioner)
         if np.count_nonzero(system.matrix.unknown) < np.count_nonzero(solve):  # closed: one cell pinned
             rhs = rhs - rhs[solve].mean()
-        return system.solve(self.grid.h**2 * np.where(system.matrix.unknown, rhs, 0.0), settings)
+        return system.solve(self.grid.h**2 * np.where(system.matrix.unknown, rhs, 0.0), settings, guess)
 
 
 def solve_poisson(grid, solve: np.ndarray, rhs: np.ndarray, settings):

@@ -162,7 +162,8 @@ class NumpySolver:
         """docs/method.md stage 5 (thesis eqs. 21-24): MIC(0)-PCG pressure solve, gradient subtraction."""
         self._pressure, result = pressure.project(
             self._poisson, self._faces, self._cell_type, self._fluid_faces, ctx.dt,
-            self.case.physics.density, self.case.pressure)
+            self.case.physics.density, self.case.pressure,
+            previous_pressure=self._pressure.astype(np.float32) if self.case.pressure.warm_start else None)
         ctx.stats.update(pressure_iterations=result.iterations, pressure_residual=result.residual)
 
     def _extrapolate(self, ctx: StepContext) -> None:

@@ -65,12 +65,9 @@ struct Config {
   Advection advection = Advection::rk2;
   DensityCorrectionSettings density_correction{};
   SolveSettings pressure{};
-  // Start each pressure CG from the previous step's pressure, scaled to its
-  // best multiple (poisson.hpp). The solve stops at the same relative residual
-  // either way, but lands on another x within it: off by default and not a case
-  // key, since the NumPy solver starts from zero and a still tank's round-off
-  // divergence then differs between the solvers (tests/test_cross_solver.py).
-  // flipcore_bench --warm-pressure measures it.
+  // pressure.warm_start: start each pressure CG from the previous step's
+  // (float32) pressure, scaled to its best multiple (poisson.hpp,
+  // docs/method.md stage 5); flipcore_bench --warm-pressure.
   bool pressure_warm_start = false;
   SolveSettings viscosity_solve{};
   ViscosityMethod viscosity_method = ViscosityMethod::implicit;
