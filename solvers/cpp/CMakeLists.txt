@@ -26,6 +26,7 @@ add_library(flipcore STATIC
   src/gravity.cpp
   src/local_scope.cpp
   src/mic0.cpp
+  src/multigrid.cpp
   src/poisson.cpp
   src/resample.cpp
   src/pressure.cpp

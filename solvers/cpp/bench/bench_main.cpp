@@ -4,7 +4,7 @@
 // equivalent that runs the real YAML case through the nanobind module.
 //
 //   flipcore_bench [dense_blob|dam_break_3d] [--steps N] [--warmup W] [--threads T] [--refine R]
-//                  [--json FILE] [--warm-pressure]
+//                  [--json FILE] [--warm-pressure] [--multigrid]
 //   flipcore_bench triad [--threads T]
 //
 // --json FILE writes the result in the shape of `flipbench bench --json`
@@ -229,6 +229,7 @@ int main(int argc, char** argv) {
   double refine = 1.0;
   std::string json;
   bool warm_pressure = false;  // Config::pressure_warm_start
+  bool multigrid = false;      // SolveSettings::multigrid of the pressure
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     const bool has_value = i + 1 < argc;
@@ -238,10 +239,11 @@ int main(int argc, char** argv) {
     else if (arg == "--refine" && has_value) refine = std::atof(argv[++i]);
     else if (arg == "--json" && has_value) json = argv[++i];
     else if (arg == "--warm-pressure") warm_pressure = true;
+    else if (arg == "--multigrid") multigrid = true;
     else if (arg == "dense_blob" || arg == "dam_break_3d" || arg == "triad") scene = arg;
     else {
       std::fprintf(stderr, "usage: flipcore_bench [dense_blob|dam_break_3d|triad] [--steps N] [--warmup W] "
-                           "[--threads T] [--refine R] [--json FILE] [--warm-pressure]\n");
+                           "[--threads T] [--refine R] [--json FILE] [--warm-pressure] [--multigrid]\n");
       return 2;
     }
   }
@@ -252,6 +254,7 @@ int main(int argc, char** argv) {
   if (scene == "triad") return run_triad(threads);
   Scene s = scene == "dense_blob" ? dense_blob() : dam_break_3d(refine);
   s.config.pressure_warm_start = warm_pressure;
+  s.config.pressure.multigrid = multigrid;
   Solver solver(s.config, s.positions.data(), s.velocities.data(), s.positions.size() / 3, threads);
   for (int n = 0; n < warmup; ++n) solver.step();
   FLIPBENCH_ZERO_PROFILE();

@@ -2,16 +2,16 @@
 
 #include <algorithm>
 #include <chrono>
-#include <atomic>
 #include <cmath>
-#include <thread>
 #ifdef _OPENMP
 #include <omp.h>
 #endif
 
 #include "dispatch.hpp"
 #include "mic0.hpp"
+#include "multigrid.hpp"
 #include "parallel.hpp"
+#include "spin_barrier.hpp"
 
 namespace flipcore {
 namespace {
@@ -52,6 +52,9 @@ Range share(std::size_t m, int t, int parts) {
 }
 
 }  // namespace
+
+PoissonWorkspace::PoissonWorkspace() = default;
+PoissonWorkspace::~PoissonWorkspace() = default;
 
 void PoissonWorkspace::reset(const Dims& d, double diagonal_shift) {
   dims = d;
@@ -143,31 +146,6 @@ void PoissonWorkspace::finalize(int threads) {
 
 namespace {
 
-// A barrier for the solve's threads that spins briefly, then yields: it does
-// not sleep in the kernel as an OpenMP barrier does under
-// OMP_WAIT_POLICY=passive, which costs more than a small solve's iteration.
-class SpinBarrier {
- public:
-  // Before the threads use it (the team size is known inside the region).
-  void set_parts(int parts) { parts_ = parts; }
-  void wait() {
-    if (parts_ == 1) return;
-    const long generation = generation_.load(std::memory_order_acquire);
-    if (arrived_.fetch_add(1, std::memory_order_acq_rel) + 1 == parts_) {
-      arrived_.store(0, std::memory_order_relaxed);
-      generation_.fetch_add(1, std::memory_order_release);
-      return;
-    }
-    for (int spins = 0; generation_.load(std::memory_order_acquire) == generation; ++spins)
-      if (spins > 256) std::this_thread::yield();
-  }
-
- private:
-  int parts_ = 1;
-  alignas(64) std::atomic<int> arrived_{0};
-  alignas(64) std::atomic<long> generation_{0};
-};
-
 // The preconditioned CG of Chronopoulos and Gear (1989) on thread t of
 // `parts` (inside the parallel region): the same iterates as textbook CG in
 // exact arithmetic, but the three dot products of an iteration, r.z, (Az).z
@@ -182,7 +160,8 @@ class SpinBarrier {
 FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& settings, double target, bool warm,
                                    int t, int parts, SpinBarrier& barrier) {
   const std::size_t m = ws.cells.size();
-  const bool precondition = settings.preconditioner != Preconditioner::none;
+  const bool multigrid = settings.multigrid;
+  const bool precondition = !multigrid && settings.preconditioner != Preconditioner::none;
   const Range own = share(m, t, parts);
   const std::int32_t* nb = ws.neighbours.data();
   double *r = ws.r.data(), *z = ws.z.data(), *s = ws.s.data(), *q = ws.q.data(), *w = ws.w.data();
@@ -190,7 +169,12 @@ FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& se
   long sweep = 0;
   // z = M^-1 r, after `update` (nullptr: none) on every unknown.
   auto apply_preconditioner = [&](const CgUpdate* update) {
-    if (precondition) {
+    if (multigrid) {
+      if (update)
+        for (std::size_t i = own.begin; i < own.end; ++i) apply_cg_update(ws, *update, i);
+      barrier.wait();
+      ws.multigrid->apply(ws, t, barrier);
+    } else if (precondition) {
       precondition_part(ws, t, parts, sweep++, update);
     } else {
       for (std::size_t i = own.begin; i < own.end; ++i) {
@@ -316,8 +300,12 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
   const double b_norm = std::sqrt(deterministic_sum(m, 1, [&](std::size_t i) { return ws.bc[i] * ws.bc[i]; }));
   if (m == 0 || b_norm == 0.0) return result;
   result.warm = guess && load_guess(ws, guess, threads);
-  if (settings.preconditioner != Preconditioner::none)
+  if (settings.multigrid) {
+    if (!ws.multigrid) ws.multigrid = std::make_unique<Multigrid>();
+    ws.multigrid->build(ws);
+  } else if (settings.preconditioner != Preconditioner::none) {
     build_incomplete_cholesky(ws, settings.preconditioner == Preconditioner::mic0 ? kMicTau : 0.0);
+  }
   for (std::vector<double>& p : ws.partial) p.resize(std::max(p.size(), block_count(m)));
   const double target = settings.tolerance * b_norm;
   SpinBarrier barrier;

@@ -20,6 +20,8 @@ namespace flipcore {
 // Neighbour bits: 2*axis for the lower neighbour, 2*axis+1 for the upper one.
 constexpr std::uint8_t neighbour_bit(int axis, int upper) { return std::uint8_t(1u << (2 * axis + upper)); }
 
+struct Multigrid;  // multigrid.hpp
+
 // Which system a solve is: each keeps its own thread-count tuning.
 enum class SolveKind { pressure = 0, density = 1, viscosity = 2 };
 
@@ -52,6 +54,7 @@ struct PoissonWorkspace {
     std::atomic<long> planes{0};
   };
   std::unique_ptr<Progress[]> progress;
+  std::unique_ptr<Multigrid> multigrid;  // multigrid.hpp, created on first use
   int progress_parts = 0;
   // Per kind of solve (they differ in size and in how often they run):
   // measured cost (ns per iteration per unknown, moving average) on one thread
@@ -65,6 +68,8 @@ struct PoissonWorkspace {
   };
   Tuning tuning[3];  // indexed by SolveKind
 
+  PoissonWorkspace();
+  ~PoissonWorkspace();
   // Sizes the box arrays for `d` and clears them; keeps capacity.
   void reset(const Dims& d, double diagonal_shift);
   // After open/unknown/b are filled: the unknown list, couplings, diagonal.

@@ -9,6 +9,7 @@ add_executable(flipcore_tests
   extrapolate_test.cpp
   idp_test.cpp
   local_scope_test.cpp
+  poisson_test.cpp
   pressure_test.cpp
   stencil_batch_test.cpp
   still_tank_test.cpp

@@ -31,6 +31,9 @@ struct SolveSettings {
   double tolerance = 1e-6;
   int max_iterations = 1000;
   Preconditioner preconditioner = Preconditioner::mic0;
+  // Not a case key: a geometric multigrid V-cycle (src/multigrid.hpp) instead
+  // of `preconditioner`; flipcore_bench --multigrid sets it for the pressure.
+  bool multigrid = false;
 };
 
 struct DensityCorrectionSettings {

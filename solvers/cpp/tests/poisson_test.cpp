@@ -1,0 +1,237 @@
+// The CG solve itself (poisson.cpp): residual reached, one thread and two give
+// the same bits, the warm start, and the per-kind thread tuning.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <algorithm>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "multigrid.hpp"
+#include "poisson.hpp"
+#include "spin_barrier.hpp"
+
+namespace flipcore {
+namespace {
+
+// A 24 x 20 x 16 box (7,680 cells, above the parallel threshold of 4,096
+// unknowns): solid box walls, air in a slab at the top and in a column, the
+// rest unknowns; a fixed pseudo-random right-hand side.
+void fill_system(PoissonWorkspace& ws, int threads, double shift = 0.0) {
+  const Dims d{24, 20, 16};
+  ws.reset(d, shift);
+  std::uint32_t seed = 12345u;
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const std::size_t c = d.index(i, j, k);
+        const bool air = j >= 17 || (i >= 10 && i < 13 && k >= 4 && k < 7);
+        std::uint8_t open = 0;
+        const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
+        for (int a = 0; a < 3; ++a) {
+          if (at[a] > 0) open |= neighbour_bit(a, 0);
+          if (at[a] + 1 < n[a]) open |= neighbour_bit(a, 1);
+        }
+        seed = seed * 1664525u + 1013904223u;
+        ws.open[c] = open;
+        ws.unknown[c] = air ? 0 : 1;
+        ws.b[c] = air ? 0.0 : double(seed >> 8) / double(1u << 24) - 0.5;
+      }
+  ws.finalize(threads);
+}
+
+SolveSettings settings(Preconditioner p) {
+  SolveSettings s;
+  s.tolerance = 1e-8;
+  s.max_iterations = 500;
+  s.preconditioner = p;
+  return s;
+}
+
+// ||b - A x|| / ||b|| on the box, recomputed independently of the solver.
+double box_residual(const PoissonWorkspace& ws) {
+  const Dims d = ws.dims;
+  double r2 = 0.0, b2 = 0.0;
+  for (std::size_t c = 0; c < ws.unknown.size(); ++c) {
+    if (!ws.unknown[c]) continue;
+    double ax = 0.0;
+    for (int a = 0; a < 3; ++a)
+      for (int up = 0; up < 2; ++up) {
+        if (!(ws.open[c] & neighbour_bit(a, up))) continue;
+        const std::size_t n = up ? c + d.stride(a) : c - d.stride(a);
+        ax += ws.x[c] - (ws.unknown[n] ? ws.x[n] : 0.0);
+      }
+    r2 += (ws.b[c] - ax) * (ws.b[c] - ax);
+    b2 += ws.b[c] * ws.b[c];
+  }
+  return std::sqrt(r2 / b2);
+}
+
+class PoissonSolve : public testing::TestWithParam<Preconditioner> {};
+
+TEST_P(PoissonSolve, ReachesTheToleranceWithTheSameBitsOnOneAndTwoThreads) {
+  PoissonWorkspace one, two;
+  fill_system(one, 1);
+  fill_system(two, 2);
+  ASSERT_GT(one.cells.size(), 4096u);
+  const SolveResult r1 = solve_pcg(one, SolveKind::pressure, settings(GetParam()), 1);
+  const SolveResult r2 = solve_pcg(two, SolveKind::pressure, settings(GetParam()), 2);
+  EXPECT_GT(r1.iterations, 5);
+  EXPECT_LE(r1.residual, 1e-8);
+  EXPECT_LE(box_residual(one), 1e-8);
+  EXPECT_EQ(r1.iterations, r2.iterations);
+  EXPECT_EQ(r1.residual, r2.residual);
+  EXPECT_EQ(one.x, two.x);  // bit for bit
+  EXPECT_GT(two.tuning[int(SolveKind::pressure)].cost_ns[1], 0.0);  // it did run on two threads
+}
+
+INSTANTIATE_TEST_SUITE_P(Preconditioners, PoissonSolve,
+                         testing::Values(Preconditioner::mic0, Preconditioner::ic0, Preconditioner::none));
+
+// Started from twice the solution, the A-norm scaling recovers the solution:
+// no iteration is needed; from a rough guess, fewer than from zero; either
+// way the same bits on one and two threads.
+TEST(PoissonWarmStart, ScalesTheGuessAndMatchesAcrossThreads) {
+  PoissonWorkspace ws;
+  fill_system(ws, 1);
+  const SolveResult cold = solve_pcg(ws, SolveKind::pressure, settings(Preconditioner::mic0), 1);
+  std::vector<float> twice(ws.x.size()), rough(ws.x.size());
+  for (std::size_t c = 0; c < ws.x.size(); ++c) {
+    twice[c] = float(2.0 * ws.x[c]);
+    rough[c] = float(ws.x[c] * (1.0 + 0.2 * std::sin(double(c))));
+  }
+  fill_system(ws, 1);
+  const SolveResult exact = solve_pcg(ws, SolveKind::pressure, settings(Preconditioner::mic0), 1, twice.data());
+  EXPECT_TRUE(exact.warm);
+  EXPECT_LE(exact.iterations, 2);  // float32 rounding of the guess leaves ~1e-7
+  EXPECT_LE(exact.residual, 1e-8);
+  PoissonWorkspace one, two;
+  fill_system(one, 1);
+  fill_system(two, 2);
+  const SolveResult r1 = solve_pcg(one, SolveKind::pressure, settings(Preconditioner::mic0), 1, rough.data());
+  const SolveResult r2 = solve_pcg(two, SolveKind::pressure, settings(Preconditioner::mic0), 2, rough.data());
+  EXPECT_LT(r1.iterations, cold.iterations);
+  EXPECT_LE(r1.residual, 1e-8);
+  EXPECT_EQ(r1.iterations, r2.iterations);
+  EXPECT_EQ(one.x, two.x);
+}
+
+// Each kind of solve keeps its own thread-count tuning: a density solve's
+// first run measures the parallel solve for itself, whatever the pressure
+// solves measured.
+TEST(PoissonTuning, EachSolveKindTunesItsOwnThreadCount) {
+  PoissonWorkspace ws;
+  for (int n = 0; n < 3; ++n) {
+    fill_system(ws, 2);
+    solve_pcg(ws, SolveKind::pressure, settings(Preconditioner::mic0), 2);
+  }
+  const PoissonWorkspace::Tuning& pressure = ws.tuning[int(SolveKind::pressure)];
+  const PoissonWorkspace::Tuning& density = ws.tuning[int(SolveKind::density)];
+  EXPECT_EQ(pressure.solves, 3);
+  EXPECT_GT(pressure.cost_ns[0], 0.0);  // the second solve probed one thread
+  EXPECT_GT(pressure.cost_ns[1], 0.0);
+  EXPECT_EQ(density.solves, 0);
+  fill_system(ws, 2);
+  solve_pcg(ws, SolveKind::density, settings(Preconditioner::mic0), 2);
+  EXPECT_EQ(density.solves, 1);
+  EXPECT_GT(density.cost_ns[1], 0.0);  // its first solve ran on two threads
+  EXPECT_EQ(density.cost_ns[0], 0.0);
+  EXPECT_EQ(ws.tuning[int(SolveKind::viscosity)].solves, 0);
+}
+
+}  // namespace
+}  // namespace flipcore
+
+namespace flipcore {
+namespace {
+
+// A box of d cells with the same pattern (air slab on top, an air column).
+void fill_box(PoissonWorkspace& ws, const Dims& d, int threads) {
+  ws.reset(d, 0.0);
+  std::uint32_t seed = 777u;
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const std::size_t c = d.index(i, j, k);
+        const bool air = j >= d.ny - 3 || (i >= d.nx / 2 && i < d.nx / 2 + 3 && k >= 4 && k < 7);
+        std::uint8_t open = 0;
+        const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
+        for (int a = 0; a < 3; ++a) {
+          if (at[a] > 0) open |= neighbour_bit(a, 0);
+          if (at[a] + 1 < n[a]) open |= neighbour_bit(a, 1);
+        }
+        seed = seed * 1664525u + 1013904223u;
+        ws.open[c] = open;
+        ws.unknown[c] = air ? 0 : 1;
+        ws.b[c] = air ? 0.0 : double(seed >> 8) / double(1u << 24) - 0.5;
+      }
+  ws.finalize(threads);
+}
+
+SolveSettings multigrid_settings() {
+  SolveSettings s;
+  s.tolerance = 1e-8;
+  s.max_iterations = 500;
+  s.multigrid = true;
+  return s;
+}
+
+// M^-1 applied to v on one thread (ws.r -> ws.z).
+std::vector<double> apply_multigrid(PoissonWorkspace& ws, const std::vector<double>& v) {
+  std::copy(v.begin(), v.end(), ws.r.begin());
+  SpinBarrier barrier;
+  ws.multigrid->apply(ws, 0, barrier);
+  return std::vector<double>(ws.z.begin(), ws.z.begin() + std::ptrdiff_t(v.size()));
+}
+
+double dot(const std::vector<double>& a, const std::vector<double>& b) {
+  double s = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
+  return s;
+}
+
+// The V-cycle is a symmetric positive definite operator: u.M v = v.M u and
+// v.M v > 0 (what CG needs of a preconditioner).
+TEST(Multigrid, VCycleIsSymmetricPositive) {
+  PoissonWorkspace ws;
+  fill_box(ws, {32, 24, 20}, 1);
+  ws.multigrid = std::make_unique<Multigrid>();
+  ws.multigrid->build(ws);
+  ASSERT_GE(ws.multigrid->used_levels, 3);
+  const std::size_t m = ws.cells.size();
+  std::vector<double> u(m), v(m);
+  for (std::size_t i = 0; i < m; ++i) {
+    u[i] = std::sin(0.37 * double(i)) + 0.1;
+    v[i] = std::cos(1.3 * double(i) * double(i % 7));
+  }
+  const std::vector<double> mu = apply_multigrid(ws, u), mv = apply_multigrid(ws, v);
+  EXPECT_NEAR(dot(u, mv), dot(v, mu), 1e-12 * std::sqrt(dot(u, mu) * dot(v, mv)));
+  EXPECT_GT(dot(u, mu), 0.0);
+  EXPECT_GT(dot(v, mv), 0.0);
+}
+
+// Reaches the tolerance in fewer iterations than MIC(0), with the same bits on
+// one and two threads; the 48 x 40 x 36 box's first coarse level (8,640 cells)
+// is smoothed by both threads, the coarser ones by one.
+TEST(Multigrid, ReachesTheToleranceWithTheSameBitsOnOneAndTwoThreads) {
+  for (const Dims d : {Dims{24, 20, 16}, Dims{48, 40, 36}}) {
+    PoissonWorkspace mic, one, two;
+    fill_box(mic, d, 1);
+    fill_box(one, d, 1);
+    fill_box(two, d, 2);
+    const SolveResult rm = solve_pcg(mic, SolveKind::pressure, settings(Preconditioner::mic0), 1);
+    const SolveResult r1 = solve_pcg(one, SolveKind::pressure, multigrid_settings(), 1);
+    const SolveResult r2 = solve_pcg(two, SolveKind::pressure, multigrid_settings(), 2);
+    EXPECT_LE(r1.residual, 1e-8);
+    EXPECT_LE(box_residual(one), 1e-8);
+    EXPECT_LT(r1.iterations, rm.iterations);
+    EXPECT_EQ(r1.iterations, r2.iterations);
+    EXPECT_EQ(r1.residual, r2.residual);
+    EXPECT_EQ(one.x, two.x);
+    EXPECT_GT(two.tuning[int(SolveKind::pressure)].cost_ns[1], 0.0);
+  }
+}
+
+}  // namespace
+}  // namespace flipcore
