@@ -56,17 +56,16 @@ void label_coarse(const MultigridLevel& fine, MultigridLevel& coarse) {
   coarse.residual.assign(c.size(), 0.0);
 }
 
-// Sum over the unknown neighbours of box cell `at` of x (the coupled ones: -1 in the operator).
+// Sum over the unknown neighbours of box cell `at` of x (the coupled ones: -1
+// in the operator). x is 0 off the unknowns (restrict_to clears it, smoothing
+// and prolongation write unknowns only), so only the box ends are tested.
 double neighbour_sum(const MultigridLevel& l, std::size_t at, int i, int j, int k) {
   const Dims& d = l.dims;
-  const int p[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
-  double sum = 0.0;
-  for (int a = 0; a < 3; ++a) {
-    const std::ptrdiff_t st = d.stride(a);
-    if (p[a] > 0 && l.type[at - st] == kUnknown) sum += l.x[at - st];
-    if (p[a] + 1 < n[a] && l.type[at + st] == kUnknown) sum += l.x[at + st];
-  }
-  return sum;
+  const double* x = l.x.data();
+  const std::ptrdiff_t sy = d.stride(1), sz = d.stride(2);
+  return ((i > 0 ? x[at - 1] : 0.0) + (i + 1 < d.nx ? x[at + 1] : 0.0)) +
+         ((j > 0 ? x[at - sy] : 0.0) + (j + 1 < d.ny ? x[at + sy] : 0.0)) +
+         ((k > 0 ? x[at - sz] : 0.0) + (k + 1 < d.nz ? x[at + sz] : 0.0));
 }
 
 // One Gauss-Seidel sweep over the cells of one colour, z planes [k0, k1).
