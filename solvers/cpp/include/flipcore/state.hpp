@@ -34,10 +34,10 @@ struct CellSort {
   int slab_count = 1;
   bool valid = false;  // particles still lie within one cell of the slabs they were sorted into
   std::vector<std::uint32_t> key;
-  std::vector<std::uint32_t> destination;
+  std::vector<std::uint32_t> source;        // per sorted row, the row it came from
   std::vector<std::uint32_t> bucket_start;  // per key, plus one end entry
-  std::vector<std::uint32_t> histogram;     // threads x keys
-  std::vector<float> scratch;               // 3N floats for permuting blocks
+  std::vector<std::uint32_t> histogram;     // chunks x keys
+  std::vector<float> scratch;               // N floats for permuting blocks
 };
 
 struct PoissonWorkspace;  // poisson.hpp
@@ -51,11 +51,11 @@ struct DensityCorrectionBuffers {
   // Local scope (local_scope.cpp): dilation buffers and the particles it may move.
   std::array<Field<std::uint8_t>, 3> window_scratch;
   std::vector<std::uint32_t> window_particles;
-  // Resampling (resample.cpp): a cell's rows, its sub-cell order and new positions;
-  // kept here so a step that resamples does not allocate once they have grown.
+  // Resampling (resample.cpp): a cell's rows and its sub-cells in random order,
+  // reserved at the start for a cell holding every particle (8 B per particle),
+  // so that no step allocates however dense a cell becomes.
   std::vector<std::uint32_t> resample_rows;
-  std::vector<std::pair<std::uint64_t, std::uint32_t>> resample_order;
-  std::vector<double> resample_placed;
+  std::vector<std::uint32_t> resample_order;
 };
 
 struct State {
