@@ -86,19 +86,46 @@ void place_chunk(CellSort& sort, std::size_t n, std::size_t keys, int c, int chu
     sort.source[offset[sort.key[q]]++] = std::uint32_t(q);
 }
 
-// Inside the sort's parallel region: moves `blocks` consecutive blocks of n
-// values to their sorted rows. Each thread gathers its share of rows into the
-// scratch and, once every thread has read the block, copies them back; the
-// next block's gather writes only the thread's own scratch rows, so one
-// barrier per block suffices.
+// Inside the sort's parallel region: the calling thread's share of sorted rows
+// of `blocks` consecutive blocks of n values, gathered into the same rows of
+// a scratch of `blocks` x n values...
 template <typename T>
-void gather_blocks(T* data, std::size_t blocks, std::size_t n, const std::uint32_t* source, T* scratch) {
+void gather_own_rows(const T* data, std::size_t blocks, std::size_t n, const std::uint32_t* source, T* scratch) {
   const auto [first, last] = thread_share(n);
-  for (std::size_t b = 0; b < blocks; ++b) {
-    T* block = data + b * n;
-    for (std::size_t r = first; r < last; ++r) scratch[r] = block[source[r]];
+  for (std::size_t b = 0; b < blocks; ++b)
+    for (std::size_t r = first; r < last; ++r) scratch[b * n + r] = data[b * n + source[r]];
+}
+
+// ... and, once every thread has gathered (a barrier), copied back. The next
+// gather writes only the thread's own scratch rows, so one barrier per round
+// of blocks suffices.
+template <typename T>
+void copy_own_rows_back(T* data, std::size_t blocks, std::size_t n, const T* scratch) {
+  const auto [first, last] = thread_share(n);
+  if (last == first) return;
+  for (std::size_t b = 0; b < blocks; ++b)
+    std::memcpy(data + b * n + first, scratch + b * n + first, (last - first) * sizeof(T));
+}
+
+// The particle arrays in rounds of three blocks (the scratch's size): the
+// positions; the velocities with the ids (into the keys, no longer needed);
+// APIC's nine affine blocks.
+void gather_particles(Particles& p, const std::uint32_t* source, float* scratch, std::uint32_t* key_scratch) {
+  const std::size_t n = p.count;
+  gather_own_rows(p.position.data(), 3, n, source, scratch);
 #pragma omp barrier
-    if (last > first) std::memcpy(block + first, scratch + first, (last - first) * sizeof(T));
+  copy_own_rows_back(p.position.data(), 3, n, scratch);
+  gather_own_rows(p.velocity.data(), 3, n, source, scratch);
+  gather_own_rows(p.id.data(), 1, n, source, key_scratch);
+#pragma omp barrier
+  copy_own_rows_back(p.velocity.data(), 3, n, scratch);
+  copy_own_rows_back(p.id.data(), 1, n, key_scratch);
+  if (p.affine.empty()) return;
+  for (std::size_t round = 0; round < 3; ++round) {
+    float* block = p.affine.data() + 3 * round * n;
+    gather_own_rows(block, 3, n, source, scratch);
+#pragma omp barrier
+    copy_own_rows_back(block, 3, n, scratch);
   }
 }
 
@@ -137,7 +164,8 @@ bool particles_stay_in_sorted_slabs(const State& s) {
 }
 
 // One parallel region: keys and histograms per chunk, the prefix sum per key
-// block, the sorted rows per chunk, then the gathers of the particle arrays.
+// block, the sorted rows per chunk, then the gathers of the particle arrays
+// (six barriers besides the region's end with FLIP or PIC, nine with APIC).
 void sort_particles_by_cell(State& s) {
   CellSort& sort = s.sort;
   Particles& p = s.particles;
@@ -145,7 +173,7 @@ void sort_particles_by_cell(State& s) {
   const int chunks = n >= kMinParallelItems ? kChunks : 1;
   sort.key.resize(n);
   sort.source.resize(n);
-  sort.scratch.resize(n);
+  sort.scratch.resize(3 * n);
   sort.histogram.resize(keys * std::size_t(chunks));
   std::array<std::uint32_t, kPrefixBlocks> block_total{};
   const bool parallel = s.threads > 1 && n >= kMinParallelItems;
@@ -164,11 +192,7 @@ void sort_particles_by_cell(State& s) {
     }
 #pragma omp for schedule(dynamic, 1)
     for (int c = 0; c < chunks; ++c) place_chunk(sort, n, keys, c, chunks);
-    const std::uint32_t* source = sort.source.data();
-    gather_blocks(p.position.data(), 3, n, source, sort.scratch.data());
-    gather_blocks(p.velocity.data(), 3, n, source, sort.scratch.data());
-    if (!p.affine.empty()) gather_blocks(p.affine.data(), 9, n, source, sort.scratch.data());
-    gather_blocks(p.id.data(), 1, n, source, sort.key.data());  // the keys are no longer needed
+    gather_particles(p, sort.source.data(), sort.scratch.data(), sort.key.data());
   }
   sort.bucket_start[keys] = std::uint32_t(n);
   s.grid_velocity_at_particle_valid = false;  // rows moved
