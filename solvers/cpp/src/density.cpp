@@ -12,12 +12,12 @@ namespace {
 // Inside a parallel region: N_i and the cell types, then (after the barrier:
 // a face reads the cells on both sides) the fluid-adjacent face flags; the
 // face loops do not wait for each other, the caller's next barrier ends them.
-void classify_in_team(State& s) {
+void classify_in_team(State& s, StageTeam& team) {
   const CellSort& sort = s.sort;
   const std::array<int, 3>& ax = sort.key_axes;
   const int n0 = s.cells.extent(ax[0]), n1 = s.cells.extent(ax[1]);
   const Dims d = s.cells;
-  team_for(std::size_t(d.nz), [&](std::size_t k) {
+  team_for(std::size_t(d.nz), team, [&](std::size_t k) {
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
         const int c[3] = {i, j, int(k)};
@@ -52,8 +52,9 @@ bool density_in_parallel(const State& s) {
 }  // namespace
 
 void classify_cells(State& s) {
+  StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, s.cells.size()))
-  classify_in_team(s);
+  classify_in_team(s, team);
   s.classified = true;
 }
 
@@ -115,9 +116,9 @@ void zero_weight_sums_in_team(State& s) {
 // Inside a parallel region, after a barrier that follows the zeroing and the
 // classification: splats the tiles colour by colour, then turns the sums into
 // rho/rho0 (the region's end waits for it).
-void splat_in_team(State& s) {
+void splat_in_team(State& s, StageTeam& team) {
   double* sum = s.weight_sum.data.data();
-  scatter_tiles(s, [&](std::size_t begin, std::size_t end) {
+  scatter_tiles(s, team, [&](std::size_t begin, std::size_t end) {
     for_each_batch(begin, end, [&](std::size_t first, int count) { splat_batch(s, sum, first, count); });
   });
   const double inv_n = 1.0 / s.config.particles_per_cell;
@@ -131,11 +132,12 @@ void splat_in_team(State& s) {
 }  // namespace
 
 void estimate_density(State& s) {
+  StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (density_in_parallel(s))
   {
     zero_weight_sums_in_team(s);
-#pragma omp barrier
-    splat_in_team(s);
+    team.wait();
+    splat_in_team(s, team);
   }
 }
 
@@ -143,11 +145,12 @@ void estimate_density(State& s) {
 // (the classification's cell loop ends with the barrier the splat needs).
 void density_estimate_stage(State& s) {
   sort_particles_by_cell(s);
+  StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (density_in_parallel(s))
   {
     zero_weight_sums_in_team(s);
-    classify_in_team(s);
-    splat_in_team(s);
+    classify_in_team(s, team);
+    splat_in_team(s, team);
   }
   s.classified = true;
 }

@@ -132,9 +132,10 @@ double displace_particles(State& s, const std::vector<std::uint32_t>* only) {
   // the blocks in order), in the same region as the moves.
   const std::size_t blocks = (count + kReductionBlock - 1) / kReductionBlock;
   std::vector<double>& partial = reduction_scratch(blocks);
+  StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, count))
   {
-    team_for((count + kBatch - 1) / kBatch, [&](std::size_t b) {
+    team_for((count + kBatch - 1) / kBatch, team, [&](std::size_t b) {
       const std::size_t first = b * kBatch;
       displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first)));
     });

@@ -103,19 +103,19 @@ struct PlaneList {
 // and writes over the planes of all three components at once (they are
 // independent), then (FLIP) u_old = u on the faces P2G did not sample, which
 // gives them a FLIP increment of zero.
-void extrapolate_in_team(State& s, const PlaneList& planes, PlaneUpdates& updates) {
+void extrapolate_in_team(State& s, const PlaneList& planes, PlaneUpdates& updates, StageTeam& team) {
   for (int a = 0; a < 3; ++a) {
     std::uint8_t* valid = s.face_valid[a].data.data();
     const std::uint8_t* flags = s.face_flags[a].data.data();
     team_for_nowait(s.velocity[a].size(), [&](std::size_t f) { valid[f] = (flags[f] & kFaceFluidAdjacent) ? 1 : 0; });
   }
-#pragma omp barrier
+  team.wait();
   for (int layer = 0; layer < kLayers; ++layer) {
-    team_for(planes.first[3], [&](std::size_t p) {
+    team_for(planes.first[3], team, [&](std::size_t p) {
       const int a = planes.component(p);
       scan_plane(s, a, int(p - planes.first[a]), updates[p]);
     });
-    team_for(planes.first[3], [&](std::size_t p) {
+    team_for(planes.first[3], team, [&](std::size_t p) {
       const int a = planes.component(p);
       float* u = s.velocity[a].data.data();
       std::uint8_t* valid = s.face_valid[a].data.data();
@@ -152,8 +152,9 @@ void extrapolate_velocity(State& s) {
   // A named reference: a lambda running on another thread would see that
   // thread's own (empty) thread_local.
   PlaneUpdates& updates = plane_updates(planes.first[3], widest);
+  StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, kLayers * faces))
-  extrapolate_in_team(s, planes, updates);
+  extrapolate_in_team(s, planes, updates, team);
   // No-slip obstacles: ghost values inside them for G2P and advection (walls.hpp).
   write_obstacle_ghosts(s, s.velocity);
   if (s.config.transfer == Transfer::flip) write_obstacle_ghosts(s, s.velocity_old);

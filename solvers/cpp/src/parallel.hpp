@@ -10,6 +10,8 @@
 #include <omp.h>
 #endif
 
+#include "spin_barrier.hpp"
+
 namespace flipcore {
 
 constexpr std::size_t kReductionBlock = 4096;
@@ -47,24 +49,42 @@ inline std::pair<std::size_t, std::size_t> thread_share(std::size_t n) {
 // to pay for waking the other threads.
 inline bool worth_a_region(int threads, std::size_t items) { return threads > 1 && items >= kMinParallelItems; }
 
+// The barrier of a stage's own parallel region, made before the region for
+// the team it asks for: a SpinBarrier (spins, then yields) rather than an
+// OpenMP barrier, which under OMP_WAIT_POLICY=passive sleeps in the kernel and
+// costs tens of microseconds to wake on an idle machine. A team of another
+// size (a thread limit, a nested region) waits at an OpenMP barrier instead.
+class StageTeam {
+ public:
+  explicit StageTeam(int threads) { barrier_.set_parts(threads); }
+  void wait() {
+    if (team_size() == barrier_.parts()) {
+      barrier_.wait();
+    } else {
+#pragma omp barrier
+    }
+  }
+
+ private:
+  SpinBarrier barrier_;
+};
+
 // Worksharing loops for a stage's own parallel region (outside one they run
 // serially): the team shares [0, n) in dynamic chunks, 16 per thread, and
-// waits at the end unless `nowait`. Each iteration's result must not depend
-// on which thread runs it.
-template <typename Body>
-void team_for(std::size_t n, Body body) {
-  const long count = static_cast<long>(n);
-  const long chunk = std::max(1L, count / (16L * team_size()));
-#pragma omp for schedule(dynamic, chunk)
-  for (long i = 0; i < count; ++i) body(static_cast<std::size_t>(i));
-}
-
+// waits at `team`'s barrier unless `nowait`. Each iteration's result must not
+// depend on which thread runs it.
 template <typename Body>
 void team_for_nowait(std::size_t n, Body body) {
   const long count = static_cast<long>(n);
   const long chunk = std::max(1L, count / (16L * team_size()));
 #pragma omp for schedule(dynamic, chunk) nowait
   for (long i = 0; i < count; ++i) body(static_cast<std::size_t>(i));
+}
+
+template <typename Body>
+void team_for(std::size_t n, StageTeam& team, Body body) {
+  team_for_nowait(n, body);
+  team.wait();
 }
 
 // Dynamic chunks (16 per thread): on a shared machine a descheduled thread then

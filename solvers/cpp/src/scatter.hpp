@@ -46,9 +46,9 @@ void for_each_tile_range(const State& s, int slab, int band, int bands, Body&& b
 }
 
 // Inside a parallel region (or serially outside one): the team shares the
-// tiles of each colour, the colours in turn, with a barrier after each.
+// tiles of each colour, the colours in turn, with `team`'s barrier after each.
 template <typename Body>
-void scatter_tiles(const State& s, Body body) {
+void scatter_tiles(const State& s, StageTeam& team, Body body) {
   const CellSort& sort = s.sort;
   const int bands = band_count(s);
   for (int color = 0; color < 4; ++color) {
@@ -56,11 +56,12 @@ void scatter_tiles(const State& s, Body body) {
     const int slabs_of_color = (sort.slab_count - slab_parity + 1) / 2;
     const int bands_of_color = (bands - band_parity + 1) / 2;
     const int tiles = slabs_of_color * bands_of_color;
-#pragma omp for schedule(dynamic, 1)
+#pragma omp for schedule(dynamic, 1) nowait
     for (int n = 0; n < tiles; ++n) {
       const int slab = 2 * (n / bands_of_color) + slab_parity, band = 2 * (n % bands_of_color) + band_parity;
       for_each_tile_range(s, slab, band, bands, body);
     }
+    team.wait();
   }
 }
 
@@ -70,8 +71,9 @@ inline bool scatter_in_parallel(const State& s) { return s.threads > 1; }
 
 template <typename Body>
 void for_each_slab_colored(const State& s, Body body) {
+  StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (scatter_in_parallel(s))
-  scatter_tiles(s, body);
+  scatter_tiles(s, team, body);
 }
 
 }  // namespace flipcore

@@ -110,21 +110,22 @@ void copy_own_rows_back(T* data, std::size_t blocks, std::size_t n, const T* scr
 // The particle arrays in rounds of three blocks (the scratch's size): the
 // positions; the velocities with the ids (into the keys, no longer needed);
 // APIC's nine affine blocks.
-void gather_particles(Particles& p, const std::uint32_t* source, float* scratch, std::uint32_t* key_scratch) {
+void gather_particles(Particles& p, const std::uint32_t* source, float* scratch, std::uint32_t* key_scratch,
+                      StageTeam& team) {
   const std::size_t n = p.count;
   gather_own_rows(p.position.data(), 3, n, source, scratch);
-#pragma omp barrier
+  team.wait();
   copy_own_rows_back(p.position.data(), 3, n, scratch);
   gather_own_rows(p.velocity.data(), 3, n, source, scratch);
   gather_own_rows(p.id.data(), 1, n, source, key_scratch);
-#pragma omp barrier
+  team.wait();
   copy_own_rows_back(p.velocity.data(), 3, n, scratch);
   copy_own_rows_back(p.id.data(), 1, n, key_scratch);
   if (p.affine.empty()) return;
   for (std::size_t round = 0; round < 3; ++round) {
     float* block = p.affine.data() + 3 * round * n;
     gather_own_rows(block, 3, n, source, scratch);
-#pragma omp barrier
+  team.wait();
     copy_own_rows_back(block, 3, n, scratch);
   }
 }
@@ -177,22 +178,27 @@ void sort_particles_by_cell(State& s) {
   sort.histogram.resize(keys * std::size_t(chunks));
   std::array<std::uint32_t, kPrefixBlocks> block_total{};
   const bool parallel = s.threads > 1 && n >= kMinParallelItems;
+  StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (parallel)
   {
-#pragma omp for schedule(dynamic, 1)
+#pragma omp for schedule(dynamic, 1) nowait
     for (int c = 0; c < chunks; ++c) count_chunk(s, c, chunks);
-#pragma omp for schedule(static)
+    team.wait();
+#pragma omp for schedule(static) nowait
     for (std::size_t b = 0; b < kPrefixBlocks; ++b) block_total[b] = key_block_total(sort, keys, b, chunks);
+    team.wait();
     // Each block adds up the totals before it itself (no serial step, no barrier).
-#pragma omp for schedule(static)
+#pragma omp for schedule(static) nowait
     for (std::size_t b = 0; b < kPrefixBlocks; ++b) {
       std::uint32_t start = 0;
       for (std::size_t e = 0; e < b; ++e) start += block_total[e];
       key_block_offsets(sort, keys, b, chunks, start);
     }
-#pragma omp for schedule(dynamic, 1)
+    team.wait();
+#pragma omp for schedule(dynamic, 1) nowait
     for (int c = 0; c < chunks; ++c) place_chunk(sort, n, keys, c, chunks);
-    gather_particles(p, sort.source.data(), sort.scratch.data(), sort.key.data());
+    team.wait();
+    gather_particles(p, sort.source.data(), sort.scratch.data(), sort.key.data(), team);
   }
   sort.bucket_start[keys] = std::uint32_t(n);
   s.grid_velocity_at_particle_valid = false;  // rows moved

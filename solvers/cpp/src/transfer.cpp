@@ -125,12 +125,13 @@ void particles_to_grid(State& s) {
   if (!s.sort.valid) sort_particles_by_cell(s);
   const bool apic = s.config.transfer == Transfer::apic;
   // One region: zero the accumulators, scatter colour by colour, finish the faces.
+  StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (scatter_in_parallel(s))
   {
     for (auto& acc : s.accumulator)
       team_for_nowait(acc.size(), [&](std::size_t f) { acc[f] = FaceAccumulator{0.0, 0.0}; });
-#pragma omp barrier
-    scatter_tiles(s, [&](std::size_t begin, std::size_t end) {
+    team.wait();
+    scatter_tiles(s, team, [&](std::size_t begin, std::size_t end) {
       if (apic) {
         for (std::size_t q = begin; q < end; ++q) scatter_particle_apic(s, q);
       } else {
@@ -151,7 +152,7 @@ namespace {
 // that G2P interpolates I(u) (the PIC value, rk2's first stage) and the blend
 // together.
 // Inside the G2P region.
-void pair_flip_grid_in_team(State& s, float r) {
+void pair_flip_grid_in_team(State& s, float r, StageTeam& team) {
   for (int a = 0; a < 3; ++a) {
     const float* u = s.velocity[a].data.data();
     const float* old = s.velocity_old[a].data.data();
@@ -161,7 +162,7 @@ void pair_flip_grid_in_team(State& s, float r) {
       pair[2 * f + 1] = u[f] - r * old[f];
     });
   }
-#pragma omp barrier
+  team.wait();
 }
 
 // Two floats per lane pair (GCC/Clang vector extension; SSE on x86-64): the
@@ -224,9 +225,10 @@ void grid_to_particles_flip(State& s, float* sampled) {
   const std::size_t n = s.particles.count;
   const float r = float(s.config.flip_ratio);
   const bool walls = has_no_slip_walls(s.config);
+  StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, n))
   {
-    pair_flip_grid_in_team(s, r);
+    pair_flip_grid_in_team(s, r, team);
     team_for_nowait((n + kBatch - 1) / kBatch, [&](std::size_t b) {
       const std::size_t begin = b * kBatch;
       g2p_flip_batch(s, sampled, r, walls, begin, int(std::min<std::size_t>(kBatch, n - begin)));
