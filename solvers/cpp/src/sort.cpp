@@ -97,8 +97,8 @@ void gather_own_rows(const T* data, std::size_t blocks, std::size_t n, const std
 }
 
 // ... and, once every thread has gathered (a barrier), copied back. The next
-// gather writes only the thread's own scratch rows, so one barrier per round
-// of blocks suffices.
+// gather writes only the thread's own scratch rows, so one barrier per
+// gather suffices.
 template <typename T>
 void copy_own_rows_back(T* data, std::size_t blocks, std::size_t n, const T* scratch) {
   const auto [first, last] = thread_share(n);
@@ -107,27 +107,24 @@ void copy_own_rows_back(T* data, std::size_t blocks, std::size_t n, const T* scr
     std::memcpy(data + b * n + first, scratch + b * n + first, (last - first) * sizeof(T));
 }
 
-// The particle arrays in rounds of three blocks (the scratch's size): the
-// positions; the velocities with the ids (into the keys, no longer needed);
-// APIC's nine affine blocks.
+// The particle arrays one block at a time, the ids into the keys (no longer
+// needed): a block's scratch (N floats) stays in the cache until it is copied
+// back, which three blocks at a time did not (the sort was 0.5 ms slower on
+// one thread), and the barriers between blocks are StageTeam's, cheap.
 void gather_particles(Particles& p, const std::uint32_t* source, float* scratch, std::uint32_t* key_scratch,
                       StageTeam& team) {
   const std::size_t n = p.count;
-  gather_own_rows(p.position.data(), 3, n, source, scratch);
-  team.wait();
-  copy_own_rows_back(p.position.data(), 3, n, scratch);
-  gather_own_rows(p.velocity.data(), 3, n, source, scratch);
-  gather_own_rows(p.id.data(), 1, n, source, key_scratch);
-  team.wait();
-  copy_own_rows_back(p.velocity.data(), 3, n, scratch);
-  copy_own_rows_back(p.id.data(), 1, n, key_scratch);
-  if (p.affine.empty()) return;
-  for (std::size_t round = 0; round < 3; ++round) {
-    float* block = p.affine.data() + 3 * round * n;
-    gather_own_rows(block, 3, n, source, scratch);
-  team.wait();
-    copy_own_rows_back(block, 3, n, scratch);
-  }
+  const auto gather = [&](auto* block, auto* into) {
+    gather_own_rows(block, 1, n, source, into);
+    team.wait();
+    copy_own_rows_back(block, 1, n, into);
+  };
+  for (int a = 0; a < 3; ++a) gather(p.pos(a), scratch);
+  for (int a = 0; a < 3; ++a) gather(p.vel(a), scratch);
+  if (!p.affine.empty())
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) gather(p.c(a, b), scratch);
+  gather(p.id.data(), key_scratch);
 }
 
 }  // namespace
@@ -166,7 +163,7 @@ bool particles_stay_in_sorted_slabs(const State& s) {
 
 // One parallel region: keys and histograms per chunk, the prefix sum per key
 // block, the sorted rows per chunk, then the gathers of the particle arrays
-// (six barriers besides the region's end with FLIP or PIC, nine with APIC).
+// (StageTeam barriers: four, then one per particle array).
 void sort_particles_by_cell(State& s) {
   CellSort& sort = s.sort;
   Particles& p = s.particles;
@@ -174,7 +171,7 @@ void sort_particles_by_cell(State& s) {
   const int chunks = n >= kMinParallelItems ? kChunks : 1;
   sort.key.resize(n);
   sort.source.resize(n);
-  sort.scratch.resize(3 * n);
+  sort.scratch.resize(n);
   sort.histogram.resize(keys * std::size_t(chunks));
   std::array<std::uint32_t, kPrefixBlocks> block_total{};
   const bool parallel = s.threads > 1 && n >= kMinParallelItems;

@@ -37,7 +37,7 @@ struct CellSort {
   std::vector<std::uint32_t> source;        // per sorted row, the row it came from
   std::vector<std::uint32_t> bucket_start;  // per key, plus one end entry
   std::vector<std::uint32_t> histogram;     // chunks x keys
-  std::vector<float> scratch;               // 3N floats for permuting blocks
+  std::vector<float> scratch;               // N floats for permuting blocks
 };
 
 struct PoissonWorkspace;  // poisson.hpp
