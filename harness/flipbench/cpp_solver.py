@@ -38,11 +38,15 @@ def default_threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-#: libgomp reads its wait policy once, when flipbench._core loads it. Its default
-#: spins idle threads between parallel regions, which on a shared machine
-#: steals the cores the other thread needs (dense_blob on 2 threads under load:
-#: 50.5 ms/step spinning, 28.8 passive, solvers/cpp/README.md). A policy the
-#: user set wins.
+#: libgomp reads its wait policy once, when flipbench._core loads it. Passive
+#: threads sleep in the kernel between parallel regions (the solver's own
+#: barriers spin, then yield); libgomp's default spins a few milliseconds
+#: first, OMP_WAIT_POLICY=active for ever. dense_blob on 2 threads
+#: (solvers/cpp/README.md, "Two threads"): on an idle machine the default is
+#: 1.13x faster than passive (10.85 against 12.25 ms/step); with two busy
+#: processes on the two cores it is 4.8x slower (84 against 17.5; active 138),
+#: as a spinning thread takes the core the other one needs. Passive never
+#: falls off that cliff. A policy (or GOMP_SPINCOUNT) the user set wins.
 OMP_WAIT_POLICY = "passive"
 
 
