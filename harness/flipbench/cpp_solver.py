@@ -43,7 +43,7 @@ def default_threads() -> int:
 #: barriers spin, then yield); libgomp's default spins a few milliseconds
 #: first, OMP_WAIT_POLICY=active for ever. dense_blob on 2 threads
 #: (solvers/cpp/README.md, "Two threads"): on an idle machine the default is
-#: 1.13x faster than passive (10.85 against 12.25 ms/step); with two busy
+#: 1.11x faster than passive (10.79 against 11.96 ms/step); with two busy
 #: processes on the two cores it is 4.8x slower (84 against 17.5; active 138),
 #: as a spinning thread takes the core the other one needs. Passive never
 #: falls off that cliff. A policy (or GOMP_SPINCOUNT) the user set wins.
