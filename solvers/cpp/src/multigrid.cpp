@@ -14,10 +14,10 @@ constexpr std::uint8_t kInactive = 0, kUnknown = 1, kDirichlet = 2;
 // the Galerkin value of piecewise-constant transfers, 16 against 12 on the dam
 // break at refine 2; 0.5 14.7; 0.75 21.7).
 constexpr double kRestrictScale = 0.4;
-constexpr int kCoarsestCells = 512;  // stop coarsening below this many cells
-constexpr int kCoarsestSweeps = 8;   // symmetric red-black pairs on the coarsest level
-// Below this many cells a level runs on thread 0 alone (a barrier costs more).
-constexpr std::size_t kSerialCells = 8192;
+constexpr std::size_t kCoarsestUnknowns = 512;  // stop coarsening below this many unknowns
+constexpr int kCoarsestSweeps = 8;              // symmetric red-black pairs on the coarsest level
+// A level with fewer unknowns runs on thread 0 alone (a barrier costs more).
+constexpr std::size_t kSerialUnknowns = 8192;
 
 struct Span {
   std::size_t begin, end;
@@ -26,103 +26,136 @@ Span split(std::size_t n, int t, int parts) { return {n * t / parts, n * (t + 1)
 
 Dims coarser(const Dims& d) { return {(d.nx + 1) / 2, (d.ny + 1) / 2, (d.nz + 1) / 2}; }
 
-void label_coarse(const MultigridLevel& fine, MultigridLevel& coarse) {
+struct Ijk {
+  int i, j, k;
+};
+Ijk decode(const Dims& d, std::size_t c) {
+  return {int(c % std::size_t(d.nx)), int((c / std::size_t(d.nx)) % std::size_t(d.ny)),
+          int(c / (std::size_t(d.nx) * std::size_t(d.ny)))};
+}
+
+// Room for every box cell, so that a growing fluid does not allocate in a step.
+template <typename T>
+void fit(std::vector<T>& v, std::size_t n, std::size_t room, T value) {
+  v.reserve(room);
+  v.assign(n, value);
+}
+
+void list_colours(MultigridLevel& l, std::size_t room) {
+  for (std::vector<std::uint32_t>& list : l.colour) {
+    list.reserve(room);
+    list.clear();
+  }
+  for (std::size_t n = 0; n < l.cells.size(); ++n) {
+    const Ijk p = decode(l.dims, l.cells[n]);
+    l.colour[(p.i + p.j + p.k) & 1].push_back(std::uint32_t(n));
+  }
+}
+
+// Labels, unknowns and the rediscretised operator of `coarse` from `fine`'s labels.
+void build_coarse(const MultigridLevel& fine, MultigridLevel& coarse) {
   const Dims f = fine.dims, c = coarse.dims;
-  coarse.type.assign(c.size(), kInactive);
-  for (int k = 0; k < f.nz; ++k)
-    for (int j = 0; j < f.ny; ++j)
-      for (int i = 0; i < f.nx; ++i) {
-        const std::uint8_t child = fine.type[f.index(i, j, k)];
-        std::uint8_t& label = coarse.type[c.index(i / 2, j / 2, k / 2)];
-        if (child == kDirichlet) label = kDirichlet;
-        else if (child == kUnknown && label == kInactive) label = kUnknown;
+  const std::size_t room = c.size() + 1;
+  fit(coarse.type, c.size(), c.size(), kInactive);
+  for (std::size_t at = 0; at < f.size(); ++at) {
+    const std::uint8_t child = fine.type[at];
+    if (child == kInactive) continue;
+    const Ijk p = decode(f, at);
+    std::uint8_t& label = coarse.type[c.index(p.i / 2, p.j / 2, p.k / 2)];
+    if (child == kDirichlet) label = kDirichlet;
+    else if (label == kInactive) label = kUnknown;
+  }
+  coarse.cells.reserve(c.size());
+  coarse.cells.clear();
+  for (std::size_t at = 0; at < c.size(); ++at)
+    if (coarse.type[at] == kUnknown) coarse.cells.push_back(std::uint32_t(at));
+  const std::size_t m = coarse.cells.size();
+  fit(coarse.compact, c.size(), c.size(), std::int32_t(m));
+  for (std::size_t n = 0; n < m; ++n) coarse.compact[coarse.cells[n]] = std::int32_t(n);
+  fit(coarse.neighbours, 6 * m, 6 * c.size(), std::int32_t(m));
+  fit(coarse.diagonal, m + 1, room, 0.0);
+  for (std::size_t n = 0; n < m; ++n) {
+    const std::size_t at = coarse.cells[n];
+    const Ijk p = decode(c, at);
+    const int q[3] = {p.i, p.j, p.k}, size[3] = {c.nx, c.ny, c.nz};
+    int count = 0;
+    for (int a = 0; a < 3; ++a)
+      for (int up = 0; up < 2; ++up) {
+        if (up ? q[a] + 1 >= size[a] : q[a] == 0) continue;
+        const std::size_t nb = up ? at + c.stride(a) : at - c.stride(a);
+        if (coarse.type[nb] == kInactive) continue;
+        ++count;
+        coarse.neighbours[6 * n + 2 * a + up] = coarse.compact[nb];  // m unless an unknown
       }
-  coarse.diagonal.assign(c.size(), 0.0);
-  for (int k = 0; k < c.nz; ++k)
-    for (int j = 0; j < c.ny; ++j)
-      for (int i = 0; i < c.nx; ++i) {
-        const std::size_t at = c.index(i, j, k);
-        if (coarse.type[at] != kUnknown) continue;
-        const int p[3] = {i, j, k}, n[3] = {c.nx, c.ny, c.nz};
-        int count = 0;
-        for (int a = 0; a < 3; ++a) {
-          if (p[a] > 0 && coarse.type[at - c.stride(a)] != kInactive) ++count;
-          if (p[a] + 1 < n[a] && coarse.type[at + c.stride(a)] != kInactive) ++count;
-        }
-        coarse.diagonal[at] = count;
-      }
-  coarse.x.assign(c.size(), 0.0);
-  coarse.b.assign(c.size(), 0.0);
-  coarse.residual.assign(c.size(), 0.0);
+    coarse.diagonal[n] = count;
+  }
+  list_colours(coarse, c.size());
+  for (std::vector<double>* v : {&coarse.x, &coarse.b, &coarse.residual}) fit(*v, m + 1, room, 0.0);
 }
 
-// Sum over the unknown neighbours of box cell `at` of x (the coupled ones: -1
-// in the operator). x is 0 off the unknowns (restrict_to clears it, smoothing
-// and prolongation write unknowns only), so only the box ends are tested.
-double neighbour_sum(const MultigridLevel& l, std::size_t at, int i, int j, int k) {
-  const Dims& d = l.dims;
-  const double* x = l.x.data();
-  const std::ptrdiff_t sy = d.stride(1), sz = d.stride(2);
-  return ((i > 0 ? x[at - 1] : 0.0) + (i + 1 < d.nx ? x[at + 1] : 0.0)) +
-         ((j > 0 ? x[at - sy] : 0.0) + (j + 1 < d.ny ? x[at + sy] : 0.0)) +
-         ((k > 0 ? x[at - sz] : 0.0) + (k + 1 < d.nz ? x[at + sz] : 0.0));
+// Parents of `fine`'s unknowns in `coarse` (its sentinel where the parent is Dirichlet).
+void link_parents(MultigridLevel& fine, const MultigridLevel& coarse) {
+  fit(fine.parent, fine.cells.size(), fine.dims.size(), std::int32_t(0));
+  for (std::size_t n = 0; n < fine.cells.size(); ++n) {
+    const Ijk p = decode(fine.dims, fine.cells[n]);
+    fine.parent[n] = coarse.compact[coarse.dims.index(p.i / 2, p.j / 2, p.k / 2)];
+  }
 }
 
-// One Gauss-Seidel sweep over the cells of one colour, z planes [k0, k1).
-void smooth_box(MultigridLevel& l, int colour, int k0, int k1) {
-  const Dims& d = l.dims;
-  for (int k = k0; k < k1; ++k)
-    for (int j = 0; j < d.ny; ++j)
-      for (int i = (colour + j + k) & 1; i < d.nx; i += 2) {
-        const std::size_t at = d.index(i, j, k);
-        if (l.type[at] != kUnknown) continue;
-        l.x[at] = (l.b[at] + neighbour_sum(l, at, i, j, k)) / l.diagonal[at];
-      }
+// The operator of one level: x, b by pointer (level 0 is the workspace's z and r).
+struct Operator {
+  const std::int32_t* neighbours;
+  const double* diagonal;
+  const double* b;
+  double* x;
+  double* residual;
+  std::size_t unknowns;
+  const std::vector<std::uint32_t>* colour;
+};
+
+double neighbour_sum(const Operator& o, std::size_t n) {
+  const std::int32_t* k = o.neighbours + 6 * n;
+  const double* x = o.x;
+  return (x[k[0]] + x[k[1]]) + (x[k[2]] + x[k[3]]) + (x[k[4]] + x[k[5]]);
 }
 
-void residual_box(MultigridLevel& l, int k0, int k1) {
-  const Dims& d = l.dims;
-  for (int k = k0; k < k1; ++k)
-    for (int j = 0; j < d.ny; ++j)
-      for (int i = 0; i < d.nx; ++i) {
-        const std::size_t at = d.index(i, j, k);
-        l.residual[at] = l.type[at] == kUnknown
-                             ? l.b[at] - (l.diagonal[at] * l.x[at] - neighbour_sum(l, at, i, j, k))
-                             : 0.0;
-      }
+void smooth(const Operator& o, int colour, int t, int parts) {
+  const std::vector<std::uint32_t>& list = o.colour[colour];
+  const Span own = split(list.size(), t, parts);
+  for (std::size_t q = own.begin; q < own.end; ++q) {
+    const std::size_t n = list[q];
+    o.x[n] = (o.b[n] + neighbour_sum(o, n)) / o.diagonal[n];
+  }
 }
 
-// b of the coarse level from the fine residual (`fine_residual(box index)`), x = 0.
-template <typename FineResidual>
-void restrict_to(const Dims& f, MultigridLevel& coarse, int k0, int k1, FineResidual fine_residual) {
-  const Dims& c = coarse.dims;
-  for (int k = k0; k < k1; ++k)
-    for (int j = 0; j < c.ny; ++j)
-      for (int i = 0; i < c.nx; ++i) {
-        const std::size_t at = c.index(i, j, k);
-        coarse.x[at] = 0.0;
-        if (coarse.type[at] != kUnknown) {
-          coarse.b[at] = 0.0;
-          continue;
-        }
-        double sum = 0.0;
-        for (int dk = 0; dk < 2 && 2 * k + dk < f.nz; ++dk)
-          for (int dj = 0; dj < 2 && 2 * j + dj < f.ny; ++dj)
-            for (int di = 0; di < 2 && 2 * i + di < f.nx; ++di)
-              sum += fine_residual(f.index(2 * i + di, 2 * j + dj, 2 * k + dk));
-        coarse.b[at] = kRestrictScale * sum;
-      }
+void residual(const Operator& o, int t, int parts) {
+  const Span own = split(o.unknowns, t, parts);
+  for (std::size_t n = own.begin; n < own.end; ++n)
+    o.residual[n] = o.b[n] - (o.diagonal[n] * o.x[n] - neighbour_sum(o, n));
 }
 
-void prolong_box(const MultigridLevel& coarse, MultigridLevel& fine, int k0, int k1) {
-  const Dims& f = fine.dims;
-  const Dims& c = coarse.dims;
-  for (int k = k0; k < k1; ++k)
-    for (int j = 0; j < f.ny; ++j)
-      for (int i = 0; i < f.nx; ++i) {
-        const std::size_t at = f.index(i, j, k);
-        if (fine.type[at] == kUnknown) fine.x[at] += coarse.x[c.index(i / 2, j / 2, k / 2)];
-      }
+// coarse b = kRestrictScale x the sum of the children's residuals; coarse x = 0.
+void restrict_to(const MultigridLevel& fine, const double* fine_residual, MultigridLevel& coarse, int t, int parts) {
+  const Dims f = fine.dims, c = coarse.dims;
+  const std::int32_t* compact = fine.compact.data();
+  const Span own = split(coarse.cells.size(), t, parts);
+  for (std::size_t n = own.begin; n < own.end; ++n) {
+    const Ijk p = decode(c, coarse.cells[n]);
+    double sum = 0.0;
+    for (int dk = 0; dk < 2 && 2 * p.k + dk < f.nz; ++dk)
+      for (int dj = 0; dj < 2 && 2 * p.j + dj < f.ny; ++dj)
+        for (int di = 0; di < 2 && 2 * p.i + di < f.nx; ++di)
+          sum += fine_residual[compact[f.index(2 * p.i + di, 2 * p.j + dj, 2 * p.k + dk)]];
+    coarse.b[n] = kRestrictScale * sum;
+    coarse.x[n] = 0.0;
+  }
+}
+
+void prolong(const MultigridLevel& fine, const Operator& o, const MultigridLevel& coarse, int t, int parts) {
+  const Span own = split(o.unknowns, t, parts);
+  const std::int32_t* parent = fine.parent.data();
+  const double* xc = coarse.x.data();
+  for (std::size_t n = own.begin; n < own.end; ++n) o.x[n] += xc[parent[n]];
 }
 
 }  // namespace
@@ -133,7 +166,7 @@ void Multigrid::build(const PoissonWorkspace& ws) {
   if (levels.empty()) levels.resize(1);
   MultigridLevel& top = levels[0];
   top.dims = d;
-  top.type.assign(d.size(), kInactive);
+  fit(top.type, d.size(), d.size(), kInactive);
   for (std::size_t n = 0; n < m; ++n) top.type[ws.cells[n]] = kUnknown;
   for (std::size_t n = 0; n < m; ++n) {  // open neighbours off the unknowns: x = 0 there
     const std::size_t c = ws.cells[n];
@@ -144,130 +177,74 @@ void Multigrid::build(const PoissonWorkspace& ws) {
         if (!ws.unknown[nb]) top.type[nb] = kDirichlet;
       }
   }
-  // Room for every box cell, so that a growing fluid does not allocate in a step.
-  for (std::vector<std::uint32_t>& list : colour) {
-    list.reserve(d.size());
-    list.clear();
-  }
-  parent.reserve(d.size());
-  residual.reserve(d.size() + 1);
-  for (std::size_t n = 0; n < m; ++n) {
-    const std::size_t c = ws.cells[n];
-    const int i = int(c % d.nx), j = int((c / d.nx) % d.ny), k = int(c / (std::size_t(d.nx) * d.ny));
-    colour[(i + j + k) & 1].push_back(std::uint32_t(n));
-  }
+  top.cells.reserve(d.size());
+  top.cells.assign(ws.cells.begin(), ws.cells.end());
+  top.compact.assign(ws.compact.begin(), ws.compact.end());
+  list_colours(top, d.size());
+  fit(top.residual, m + 1, d.size() + 1, 0.0);
   used_levels = 1;
-  Dims next = coarser(d);
-  while (levels[std::size_t(used_levels) - 1].dims.size() > std::size_t(kCoarsestCells) &&
-         next.size() < levels[std::size_t(used_levels) - 1].dims.size()) {
+  while (levels[std::size_t(used_levels) - 1].cells.size() > kCoarsestUnknowns) {
+    const Dims next = coarser(levels[std::size_t(used_levels) - 1].dims);
+    if (next.size() == levels[std::size_t(used_levels) - 1].dims.size()) break;
     if (levels.size() <= std::size_t(used_levels)) levels.emplace_back();
     levels[std::size_t(used_levels)].dims = next;
-    label_coarse(levels[std::size_t(used_levels) - 1], levels[std::size_t(used_levels)]);
+    build_coarse(levels[std::size_t(used_levels) - 1], levels[std::size_t(used_levels)]);
+    link_parents(levels[std::size_t(used_levels) - 1], levels[std::size_t(used_levels)]);
     ++used_levels;
-    next = coarser(next);
   }
-  parent.resize(m);
-  if (used_levels > 1) {
-    const Dims c = levels[1].dims;
-    for (std::size_t n = 0; n < m; ++n) {
-      const std::size_t b = ws.cells[n];
-      const int i = int(b % d.nx), j = int((b / d.nx) % d.ny), k = int(b / (std::size_t(d.nx) * d.ny));
-      parent[n] = std::uint32_t(c.index(i / 2, j / 2, k / 2));
-    }
-  }
-  residual.assign(m + 1, 0.0);
 }
 
 void Multigrid::apply(PoissonWorkspace& ws, int t, SpinBarrier& barrier) {
   const int parts = barrier.parts();
-  const std::size_t m = ws.cells.size();
-  const std::int32_t* nb = ws.neighbours.data();
-  const double *r = ws.r.data(), *diagonal = ws.diagonal.data();
-  double* z = ws.z.data();
-  auto sweep_top = [&](int c) {
-    const std::vector<std::uint32_t>& list = colour[c];
-    const Span own = split(list.size(), t, parts);
-    for (std::size_t q = own.begin; q < own.end; ++q) {
-      const std::size_t n = list[q];
-      const std::int32_t* k = nb + 6 * n;
-      z[n] = (r[n] + ((z[k[0]] + z[k[1]]) + (z[k[2]] + z[k[3]]) + (z[k[4]] + z[k[5]]))) / diagonal[n];
-    }
-    barrier.wait();
+  auto op = [&](int l) {
+    MultigridLevel& level = levels[std::size_t(l)];
+    if (l == 0)
+      return Operator{ws.neighbours.data(), ws.diagonal.data(), ws.r.data(), ws.z.data(),
+                      level.residual.data(), ws.cells.size(), level.colour};
+    return Operator{level.neighbours.data(), level.diagonal.data(), level.b.data(), level.x.data(),
+                    level.residual.data(), level.cells.size(), level.colour};
   };
-  const Span own = split(m, t, parts);
-  for (std::size_t n = own.begin; n < own.end; ++n) z[n] = 0.0;
-  barrier.wait();
-  sweep_top(0);
-  sweep_top(1);
-  if (used_levels > 1) {
-    for (std::size_t n = own.begin; n < own.end; ++n) {
-      const std::int32_t* k = nb + 6 * n;
-      residual[n] = r[n] - (diagonal[n] * z[n] - ((z[k[0]] + z[k[1]]) + (z[k[2]] + z[k[3]]) + (z[k[4]] + z[k[5]])));
-    }
-    barrier.wait();
-    // Down: restrict, smooth; the coarsest level is smoothed to near convergence.
-    for (int l = 1; l < used_levels; ++l) {
-      MultigridLevel& level = levels[std::size_t(l)];
-      const bool serial = level.dims.size() < kSerialCells;
-      if (serial && t != 0) continue;
-      const int parts_here = serial ? 1 : parts;
-      const int tt = serial ? 0 : t;
-      const Span planes = split(std::size_t(level.dims.nz), tt, parts_here);
-      const int k0 = int(planes.begin), k1 = int(planes.end);
-      auto sync = [&] {
-        if (!serial) barrier.wait();
-      };
-      const Dims fine = levels[std::size_t(l) - 1].dims;
-      if (l == 1) {
-        const std::int32_t* compact = ws.compact.data();
-        const double* res = residual.data();
-        restrict_to(fine, level, k0, k1, [&](std::size_t c) { return res[compact[c]]; });
-      } else {
-        const double* res = levels[std::size_t(l) - 1].residual.data();
-        restrict_to(fine, level, k0, k1, [&](std::size_t c) { return res[c]; });
-      }
-      sync();
-      const int pairs = l + 1 == used_levels ? kCoarsestSweeps : 1;
-      for (int p = 0; p < pairs; ++p) {
-        smooth_box(level, 0, k0, k1);
-        sync();
-        smooth_box(level, 1, k0, k1);
-        sync();
-        if (l + 1 == used_levels) {  // symmetric: black then red on the way back
-          smooth_box(level, 1, k0, k1);
-          sync();
-          smooth_box(level, 0, k0, k1);
-          sync();
-        }
-      }
-      if (l + 1 < used_levels) {
-        residual_box(level, k0, k1);
-        sync();
-      }
-    }
-    barrier.wait();  // thread 0 may have run the small levels alone
-    // Up: prolong, smooth black then red.
-    for (int l = used_levels - 2; l >= 1; --l) {
-      MultigridLevel& level = levels[std::size_t(l)];
-      const bool serial = level.dims.size() < kSerialCells;
-      if (!(serial && t != 0)) {
-        const int parts_here = serial ? 1 : parts;
-        const Span planes = split(std::size_t(level.dims.nz), serial ? 0 : t, parts_here);
-        const int k0 = int(planes.begin), k1 = int(planes.end);
-        prolong_box(levels[std::size_t(l) + 1], level, k0, k1);
-        if (!serial) barrier.wait();
-        smooth_box(level, 1, k0, k1);
-        if (!serial) barrier.wait();
-        smooth_box(level, 0, k0, k1);
-      }
+  // Each step on thread t's share, then a barrier; a small level on thread 0
+  // alone, the others waiting at the barrier after the level.
+  auto on_level = [&](int l, auto&& step) {
+    const bool serial = op(l).unknowns < kSerialUnknowns;
+    if (!serial) {
+      step(t, parts);
       barrier.wait();
+    } else if (t == 0) {
+      step(0, 1);
     }
-    const double* coarse = levels[1].x.data();
-    for (std::size_t n = own.begin; n < own.end; ++n) z[n] += coarse[parent[n]];
-    barrier.wait();
+  };
+  auto level_done = [&](int l) {
+    if (op(l).unknowns < kSerialUnknowns) barrier.wait();
+  };
+  const Operator top = op(0);
+  on_level(0, [&](int tt, int pp) {
+    const Span own = split(top.unknowns, tt, pp);
+    for (std::size_t n = own.begin; n < own.end; ++n) top.x[n] = 0.0;
+  });
+  for (int l = 0; l < used_levels; ++l) {  // down: smooth red then black, restrict
+    const Operator o = op(l);
+    if (l > 0) on_level(l, [&](int tt, int pp) { restrict_to(levels[std::size_t(l) - 1], op(l - 1).residual, levels[std::size_t(l)], tt, pp); });
+    const int pairs = l + 1 == used_levels ? kCoarsestSweeps : 1;
+    for (int p = 0; p < pairs; ++p) {
+      on_level(l, [&](int tt, int pp) { smooth(o, 0, tt, pp); });
+      on_level(l, [&](int tt, int pp) { smooth(o, 1, tt, pp); });
+      if (l + 1 == used_levels) {  // the coarsest: symmetric pairs
+        on_level(l, [&](int tt, int pp) { smooth(o, 1, tt, pp); });
+        on_level(l, [&](int tt, int pp) { smooth(o, 0, tt, pp); });
+      }
+    }
+    if (l + 1 < used_levels) on_level(l, [&](int tt, int pp) { residual(o, tt, pp); });
+    level_done(l);
   }
-  sweep_top(1);
-  sweep_top(0);
+  for (int l = used_levels - 2; l >= 0; --l) {  // up: prolong, smooth black then red
+    const Operator o = op(l);
+    on_level(l, [&](int tt, int pp) { prolong(levels[std::size_t(l)], o, levels[std::size_t(l) + 1], tt, pp); });
+    on_level(l, [&](int tt, int pp) { smooth(o, 1, tt, pp); });
+    on_level(l, [&](int tt, int pp) { smooth(o, 0, tt, pp); });
+    level_done(l);
+  }
 }
 
 }  // namespace flipcore

@@ -20,17 +20,24 @@ namespace flipcore {
 
 class SpinBarrier;
 
+// One level on its compact unknowns (ascending box index), as the solve's own
+// system (poisson.hpp): 6 neighbour indices per unknown, the unknown count
+// where there is none, and every vector with a zero sentinel there.
 struct MultigridLevel {
   Dims dims;
-  std::vector<std::uint8_t> type;  // kInactive, kUnknown, kDirichlet
+  std::vector<std::uint8_t> type;          // box labels: kInactive, kUnknown, kDirichlet
+  std::vector<std::int32_t> compact;       // box index -> unknown index (the sentinel elsewhere)
+  std::vector<std::uint32_t> cells;        // unknown -> box index
+  std::vector<std::int32_t> neighbours;
+  std::vector<std::uint32_t> colour[2];    // unknowns by parity of i + j + k
+  std::vector<std::int32_t> parent;        // unknown -> unknown of the next coarser level (or its sentinel)
   std::vector<double> diagonal, x, b, residual;
 };
 
 struct Multigrid {
-  std::vector<MultigridLevel> levels;  // [0] holds only the box labels of the solve's system
-  std::vector<std::uint32_t> colour[2];  // level-0 unknowns by parity of i + j + k
-  std::vector<std::uint32_t> parent;     // level-0 unknown -> its level-1 cell
-  std::vector<double> residual;          // level 0, compact, with the zero sentinel
+  // [0] is the solve's system (its cells, neighbours, diagonal, r and z live in
+  // the workspace; here its labels, colours, parents and residual).
+  std::vector<MultigridLevel> levels;
   int used_levels = 0;
 
   // Labels and operators of every level for a finalized workspace (once per solve).

@@ -212,10 +212,10 @@ TEST(Multigrid, VCycleIsSymmetricPositive) {
 }
 
 // Reaches the tolerance in fewer iterations than MIC(0), with the same bits on
-// one and two threads; the 48 x 40 x 36 box's first coarse level (8,640 cells)
+// one and two threads; the 64 x 48 x 44 box's first coarse level (over 8,192 unknowns)
 // is smoothed by both threads, the coarser ones by one.
 TEST(Multigrid, ReachesTheToleranceWithTheSameBitsOnOneAndTwoThreads) {
-  for (const Dims d : {Dims{24, 20, 16}, Dims{48, 40, 36}}) {
+  for (const Dims d : {Dims{24, 20, 16}, Dims{64, 48, 44}}) {
     PoissonWorkspace mic, one, two;
     fill_box(mic, d, 1);
     fill_box(one, d, 1);
