@@ -54,6 +54,7 @@ struct Variant {
   double resample_above = 0.0;  // > 1: set it (low, so cells are resampled during the counted steps)
   bool viscous = false;  // viscosity on, all domain walls no-slip (ghost faces in the viscous solve)
   ViscosityMethod viscosity_method = ViscosityMethod::implicit;
+  bool multigrid_warm = false;  // pressure: multigrid preconditioner and warm start
 };
 
 class AllocationFree : public ::testing::TestWithParam<Variant> {};
@@ -71,6 +72,7 @@ TEST_P(AllocationFree, StepsAfterTheFirstDoNotAllocate) {
   scene.config.density_correction.alpha = 1.2;
   scene.config.density_correction.solve = {1e-4, 200, Preconditioner::mic0};
   scene.config.pressure = {1e-5, 500, Preconditioner::mic0};
+  scene.config.pressure.multigrid = scene.config.pressure_warm_start = v.multigrid_warm;
   scene.config.dt_max = 0.005;
   if (v.resample_above > 1.0) scene.config.density_correction.resample_above = v.resample_above;
   if (v.viscous) {
@@ -160,7 +162,9 @@ INSTANTIATE_TEST_SUITE_P(
                       Variant{"flip_viscous_no_slip_implicit_2", Transfer::flip, DensityMode::off,
                               DensityScope::global, 2, 16, false, 0.0, true, ViscosityMethod::implicit},
                       Variant{"apic_viscous_no_slip_explicit_1", Transfer::apic, DensityMode::off,
-                              DensityScope::global, 1, 16, false, 0.0, true, ViscosityMethod::explicit_}),
+                              DensityScope::global, 1, 16, false, 0.0, true, ViscosityMethod::explicit_},
+                      Variant{"multigrid_warm_into_tank_2", Transfer::flip, DensityMode::adaptive,
+                              DensityScope::global, 2, 48, true, 0.0, false, ViscosityMethod::implicit, true}),
     [](const ::testing::TestParamInfo<Variant>& info) { return std::string(info.param.name); });
 
 }  // namespace
