@@ -240,7 +240,7 @@ FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& se
 
 constexpr long kProbeEvery = 16;
 
-// Whether this solve runs on all threads (see PoissonWorkspace::cost_ns).
+// Whether this solve runs on all threads (see PoissonWorkspace::Tuning).
 bool choose_parallel(PoissonWorkspace::Tuning& tuning) {
   const long n = tuning.solves++;
   if (tuning.cost_ns[1] == 0.0) return true;

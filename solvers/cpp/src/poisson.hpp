@@ -1,12 +1,12 @@
 #pragma once
 // A 7-point SPD system on a box of cells (pressure and density correction) or of
 // faces (implicit viscosity): (shift + open_i) x_i - sum_{coupled n} x_n = b_i,
-// solved by MIC(0)/IC(0)-preconditioned CG with float64 vectors. The caller
-// fills open/unknown/b on the box; the solve runs on a compact list of the
-// unknowns (ascending box index, so the MIC(0) sweeps keep their order).
-// All threads run the whole solve in one parallel region; the triangular
-// sweeps are pipelined (poisson.cpp), so every result is bit-identical to the
-// one-thread solve.
+// solved by MIC(0)/IC(0)-preconditioned CG (or with the multigrid V-cycle of
+// multigrid.hpp) with float64 vectors. The caller fills open/unknown/b on the
+// box; the solve runs on a compact list of the unknowns (ascending box index,
+// so the MIC(0) sweeps keep their order). All threads run the whole solve in
+// one parallel region; the triangular sweeps are pipelined (mic0.cpp), so
+// every result is bit-identical to the one-thread solve.
 #include <atomic>
 #include <cstdint>
 #include <memory>
