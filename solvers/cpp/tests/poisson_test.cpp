@@ -233,5 +233,33 @@ TEST(Multigrid, ReachesTheToleranceWithTheSameBitsOnOneAndTwoThreads) {
   }
 }
 
+// A closed, completely filled box (no air): the solve pins its first unknown,
+// which becomes the only Dirichlet cell the coarse levels inherit.
+TEST(Multigrid, SolvesAClosedPinnedSystem) {
+  const Dims d{32, 24, 20};
+  PoissonWorkspace ws;
+  ws.reset(d, 0.0);
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const std::size_t c = d.index(i, j, k);
+        std::uint8_t open = 0;
+        const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
+        for (int a = 0; a < 3; ++a) {
+          if (at[a] > 0) open |= neighbour_bit(a, 0);
+          if (at[a] + 1 < n[a]) open |= neighbour_bit(a, 1);
+        }
+        ws.open[c] = open;
+        ws.unknown[c] = 1;
+        ws.b[c] = std::sin(0.3 * i) * std::cos(0.2 * j + 0.1 * k);
+      }
+  ws.finalize(1);
+  ASSERT_EQ(ws.cells.size() + 1, d.size());  // one cell pinned
+  const SolveResult r = solve_pcg(ws, SolveKind::pressure, multigrid_settings(), 1);
+  EXPECT_GT(r.iterations, 0);
+  EXPECT_LE(r.residual, 1e-8);
+  EXPECT_LE(box_residual(ws), 1e-8);
+}
+
 }  // namespace
 }  // namespace flipcore
