@@ -41,6 +41,10 @@ TIGHT = ["pressure.tolerance=1e-8", "pressure.max_iterations=2000",
          "density_correction.tolerance=1e-8", "density_correction.max_iterations=2000"]
 PIC_EULER = ["transfer.scheme=pic", "advection=euler"] + TIGHT
 FLIP_ALWAYS = ["transfer.scheme=flip", "density_correction.mode=always", "effects=[gravity, pressure, density_correction]"]
+#: The pressure CG from 0 (the default starts from the last step's pressure). In the still tank the
+#: divergence left after projection is the CG's truncation, which both solvers reach by the same
+#: iterations only from the same start; the warm start's agreement is tested on its own below.
+COLD_START = ["pressure.warm_start=false"]
 
 
 def both_solvers(scene: str, overrides: list[str]):
@@ -88,7 +92,7 @@ def test_pic_euler_positions_densities_and_pressures_agree_after_1_and_10_steps(
 
 @pytest.mark.parametrize("scene", sorted(SCENES))
 def test_flip_with_density_correction_always_agrees_on_volume_density_and_divergence(scene):
-    case, cpp, python = both_solvers(scene, FLIP_ALWAYS + TIGHT)
+    case, cpp, python = both_solvers(scene, FLIP_ALWAYS + TIGHT + COLD_START)
     advance((cpp, python), 10)
     rows = {s.name: metrics.measure(case, metrics.Views.of(s)).row for s in (cpp, python)}
     cpp_row, python_row = rows["cpp"], rows["python"]
@@ -174,7 +178,7 @@ def test_warm_started_pressure_agrees_and_saves_iterations_in_both_solvers(varia
     }
     assert max(errors.values()) <= 1e-4, errors
     assert warm["cpp"] == warm["python"]
-    cold_overrides = [o for o in overrides if o not in WARM_START]
+    cold_overrides = [o for o in overrides if o not in WARM_START] + COLD_START
     _, cpp_cold, python_cold = both_solvers(scene, cold_overrides)
     for solver in (cpp_cold, python_cold):
         cold = pressure_iterations(solver, 10)

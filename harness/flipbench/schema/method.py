@@ -30,7 +30,7 @@ class Solve(Strict):
 
 class PressureSolve(Solve):
     warm_start: StrictBool = Field(
-        False,
+        True,
         description="Start each pressure CG from the best multiple (in the A-norm) of the previous "
         "step's pressure, rounded to float32, instead of from 0 (docs/method.md stage 5). "
         "Same tolerance, fewer iterations; another iterate within that tolerance.",

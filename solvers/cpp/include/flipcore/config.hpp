@@ -71,7 +71,7 @@ struct Config {
   // pressure.warm_start: start each pressure CG from the previous step's
   // (float32) pressure, scaled to its best multiple (poisson.hpp,
   // docs/method.md stage 5); flipcore_bench --warm-pressure.
-  bool pressure_warm_start = false;
+  bool pressure_warm_start = true;
   SolveSettings viscosity_solve{};
   ViscosityMethod viscosity_method = ViscosityMethod::implicit;
   double time_end = 1.0;
