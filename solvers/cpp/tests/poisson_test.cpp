@@ -212,10 +212,10 @@ TEST(Multigrid, VCycleIsSymmetricPositive) {
 }
 
 // Reaches the tolerance in fewer iterations than MIC(0), with the same bits on
-// one and two threads; the 48 x 40 x 36 box's first coarse level (8,640 cells)
+// one and two threads; the 64 x 48 x 44 box's first coarse level (over 8,192 unknowns)
 // is smoothed by both threads, the coarser ones by one.
 TEST(Multigrid, ReachesTheToleranceWithTheSameBitsOnOneAndTwoThreads) {
-  for (const Dims d : {Dims{24, 20, 16}, Dims{48, 40, 36}}) {
+  for (const Dims d : {Dims{24, 20, 16}, Dims{64, 48, 44}}) {
     PoissonWorkspace mic, one, two;
     fill_box(mic, d, 1);
     fill_box(one, d, 1);
@@ -231,6 +231,34 @@ TEST(Multigrid, ReachesTheToleranceWithTheSameBitsOnOneAndTwoThreads) {
     EXPECT_EQ(one.x, two.x);
     EXPECT_GT(two.tuning[int(SolveKind::pressure)].cost_ns[1], 0.0);
   }
+}
+
+// A closed, completely filled box (no air): the solve pins its first unknown,
+// which becomes the only Dirichlet cell the coarse levels inherit.
+TEST(Multigrid, SolvesAClosedPinnedSystem) {
+  const Dims d{32, 24, 20};
+  PoissonWorkspace ws;
+  ws.reset(d, 0.0);
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const std::size_t c = d.index(i, j, k);
+        std::uint8_t open = 0;
+        const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
+        for (int a = 0; a < 3; ++a) {
+          if (at[a] > 0) open |= neighbour_bit(a, 0);
+          if (at[a] + 1 < n[a]) open |= neighbour_bit(a, 1);
+        }
+        ws.open[c] = open;
+        ws.unknown[c] = 1;
+        ws.b[c] = std::sin(0.3 * i) * std::cos(0.2 * j + 0.1 * k);
+      }
+  ws.finalize(1);
+  ASSERT_EQ(ws.cells.size() + 1, d.size());  // one cell pinned
+  const SolveResult r = solve_pcg(ws, SolveKind::pressure, multigrid_settings(), 1);
+  EXPECT_GT(r.iterations, 0);
+  EXPECT_LE(r.residual, 1e-8);
+  EXPECT_LE(box_residual(ws), 1e-8);
 }
 
 }  // namespace
