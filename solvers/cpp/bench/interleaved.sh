@@ -13,8 +13,10 @@
 # Each run writes DIR/json/SCENE.BUILD.N.json; interleaved_summary.py pools each
 # scene's runs into DIR/SCENE.BUILD.json (per-stage medians over the repeats)
 # and prints `flipbench bench --compare` of the pair (ratio new/base). The load
-# average is printed before and after. --quick: 2 repeats of 5 steps after 1 and
-# the dam break at refine 1 (a check that the script works, not a measurement).
+# average is printed before and after, and with each repeat the cores the other
+# processes used meanwhile (all busy CPU time less the benchmark's own).
+# --quick: 2 repeats of 5 steps after 1 and the dam break at refine 1 (a check
+# that the script works, not a measurement).
 # OMP_WAIT_POLICY defaults to passive, as the harness sets it. Only committed
 # trees are timed (git archive): uncommitted changes are not in either build.
 # Needs cmake, ninja, a C++17 compiler with OpenMP and python3.
@@ -71,9 +73,27 @@ scenes=(
   "dam_break_3d_r${refine}_t2|dam_break_3d --refine $refine --threads 2 --steps $dam_steps --warmup $dam_warmup"
 )
 
+# CPU ticks: all busy ones (/proc/stat) and this shell's waited-for children's
+# (the benchmark runs), so that a repeat can say what the other processes used.
+cpu_ticks() {
+  local cpu user nice sys idle iowait irq softirq steal rest
+  local -a self
+  read -r cpu user nice sys idle iowait irq softirq steal rest < /proc/stat
+  read -r -a self < /proc/$$/stat
+  echo "$((user + nice + sys + irq + softirq + steal)) $((self[15] + self[16])) $(date +%s.%N)"
+}
+
+# Cores the other processes used between two cpu_ticks readings.
+other_cores() {
+  awk -v hz="$(getconf CLK_TCK)" -v a="$1" -v b="$2" 'BEGIN {
+    split(a, x, " "); split(b, y, " ");
+    printf "%.2f", ((y[1] - x[1]) - (y[2] - x[2])) / hz / (y[3] - x[3]) }'
+}
+
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
 echo "load before: $(cut -d' ' -f1-3 /proc/loadavg); OMP_WAIT_POLICY=$OMP_WAIT_POLICY; $repeats repeats"
 for n in $(seq 1 "$repeats"); do
+  before=$(cpu_ticks)
   for scene in "${scenes[@]}"; do
     name=${scene%%|*} args=${scene#*|}
     for label in base new; do
@@ -81,7 +101,7 @@ for n in $(seq 1 "$repeats"); do
       "$out/$label/build/bench/flipcore_bench" $args --json "$out/json/$name.$label.$n.json" > /dev/null
     done
   done
-  echo "  repeat $n/$repeats done (load $(cut -d' ' -f1 /proc/loadavg))"
+  echo "  repeat $n/$repeats done (load $(cut -d' ' -f1 /proc/loadavg); other processes used $(other_cores "$before" "$(cpu_ticks)") cores)"
 done
 echo "load after: $(cut -d' ' -f1-3 /proc/loadavg)"
 
