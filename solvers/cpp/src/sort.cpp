@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "flipcore/stages.hpp"
+#include "internal.hpp"
 #include "parallel.hpp"
 #include "scatter.hpp"
 
@@ -14,13 +15,6 @@ namespace {
 // How many cells a particle may leave its sorted slab by and still scatter
 // without a race (state.cpp sizes the slabs for it).
 constexpr int kSlabSlack = 1;
-
-int cell_coordinate(float x, float inv_h, int n) {
-  // Positions are finite and >= 0 (kept inside), so truncation is floor.
-  const float g = x * inv_h;
-  const int c = g > 0.0f ? static_cast<int>(g) : 0;
-  return c >= n ? n - 1 : c;
-}
 
 // The histogram's fixed chunk count (not one per thread): the stable order then
 // never depends on the thread count.
@@ -45,8 +39,8 @@ void count_chunk(State& s, int c, int chunks) {
   std::fill(hist, hist + keys, 0u);
   const float inv_h = s.inv_h;
   for (std::size_t q = chunk_begin(p.count, c, chunks); q < chunk_begin(p.count, c + 1, chunks); ++q) {
-    const int c0 = cell_coordinate(x0[q], inv_h, n0), c1 = cell_coordinate(x1[q], inv_h, n1),
-              c2 = cell_coordinate(x2[q], inv_h, n2);
+    const int c0 = sort_cell_coordinate(x0[q], inv_h, n0), c1 = sort_cell_coordinate(x1[q], inv_h, n1),
+              c2 = sort_cell_coordinate(x2[q], inv_h, n2);
     key[q] = std::uint32_t(c0 + n0 * (c1 + n1 * c2));
     ++hist[key[q]];
   }
@@ -151,7 +145,7 @@ bool particles_stay_in_sorted_slabs(const State& s) {
     bool inside = true;
     for_each_tile_range(s, slab, band, bands, [&](std::size_t begin, std::size_t end) {
       for (std::size_t q = begin; q < end; ++q) {
-        const int c = cell_coordinate(x[q], s.inv_h, extent), r = cell_coordinate(y[q], s.inv_h, rows);
+        const int c = sort_cell_coordinate(x[q], s.inv_h, extent), r = sort_cell_coordinate(y[q], s.inv_h, rows);
         inside &= c >= first - kSlabSlack && c < last + kSlabSlack;
         inside &= r >= first_row - kSlabSlack && r < last_row + kSlabSlack;
       }
