@@ -379,6 +379,8 @@ def test_provenance_names_this_commit_and_machine():
                           text=True, check=True).stdout.strip()
     assert record["git"]["commit"] == head and isinstance(record["git"]["dirty"], bool)
     assert record["machine"]["threads"] == 2 and record["machine"]["cores"] >= 1
+    assert len(record["machine"]["load_average"]) == 3 and min(record["machine"]["load_average"]) >= 0
+    assert record["machine"]["omp_wait_policy"] == os.environ.get("OMP_WAIT_POLICY")
     assert record["libraries"]["numpy"] == np.__version__
     assert "available" in record["compiler"]  # build_info() or the reason it is missing
 

@@ -76,7 +76,10 @@ def _memory_bytes() -> int | None:
 
 
 def machine_info(threads: int | None = None) -> dict[str, Any]:
-    """CPU model, logical cores (all, and usable by this process), threads used, memory, OS."""
+    """CPU model, logical cores (all, and usable by this process), threads used, memory, OS,
+    and what timings depend on besides the code: the load average when this was collected and
+    the OpenMP wait settings in effect (the harness sets OMP_WAIT_POLICY=passive unless the
+    user set it; a spinning policy is faster on an idle machine and much slower on a busy one)."""
     try:
         usable = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
@@ -90,7 +93,18 @@ def machine_info(threads: int | None = None) -> dict[str, Any]:
         "memory_bytes": _memory_bytes(),
         "os": platform.platform(),
         "hostname": platform.node(),
+        "load_average": _load_average(),
+        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
+        "gomp_spincount": os.environ.get("GOMP_SPINCOUNT"),
     }
+
+
+def _load_average() -> list[float] | None:
+    """The 1, 5 and 15 minute load averages (None where the OS has none)."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except (AttributeError, OSError):
+        return None
 
 
 def _cmake_value(cache: str, key: str) -> str | None:

@@ -4,15 +4,17 @@
 // equivalent that runs the real YAML case through the nanobind module.
 //
 //   flipcore_bench [dense_blob|dam_break_3d] [--steps N] [--warmup W] [--threads T] [--refine R]
-//                  [--json FILE] [--warm-pressure] [--multigrid]
+//                  [--json FILE] [--cold-pressure] [--multigrid]
 //   flipcore_bench triad [--threads T]
 //
 // --json FILE writes the result in the shape of `flipbench bench --json`
 // (median_ms, iqr_ms, std_ms, stages, stage_stats, ...), so that
 // `flipbench bench --compare BASE.json NEW.json` compares two native builds.
 // It also prints the mean pressure CG iterations and a checksum of the final
-// particles (equal checksums: bit-identical steps). --warm-pressure starts each
-// pressure solve from the previous step's pressure (Config::pressure_warm_start).
+// particles (equal checksums: bit-identical steps). Each pressure solve starts
+// from the previous step's pressure (Config::pressure_warm_start, on as in the
+// cases); --cold-pressure starts it from zero (--warm-pressure, the default, is
+// still accepted).
 //
 // `triad` measures the machine's memory bandwidth as STREAM does (a = b + s c
 // on three float64 arrays, 24 bytes per element, best of 10 passes; 256 MiB
@@ -228,7 +230,7 @@ int main(int argc, char** argv) {
   int steps = 50, warmup = 10, threads = 2;
   double refine = 1.0;
   std::string json;
-  bool warm_pressure = false;  // Config::pressure_warm_start
+  bool warm_pressure = Config{}.pressure_warm_start;  // on, as the case key's default
   bool multigrid = false;      // SolveSettings::multigrid of the pressure
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -239,11 +241,12 @@ int main(int argc, char** argv) {
     else if (arg == "--refine" && has_value) refine = std::atof(argv[++i]);
     else if (arg == "--json" && has_value) json = argv[++i];
     else if (arg == "--warm-pressure") warm_pressure = true;
+    else if (arg == "--cold-pressure") warm_pressure = false;
     else if (arg == "--multigrid") multigrid = true;
     else if (arg == "dense_blob" || arg == "dam_break_3d" || arg == "triad") scene = arg;
     else {
       std::fprintf(stderr, "usage: flipcore_bench [dense_blob|dam_break_3d|triad] [--steps N] [--warmup W] "
-                           "[--threads T] [--refine R] [--json FILE] [--warm-pressure] [--multigrid]\n");
+                           "[--threads T] [--refine R] [--json FILE] [--cold-pressure] [--multigrid]\n");
       return 2;
     }
   }
