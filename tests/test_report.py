@@ -278,6 +278,37 @@ def test_tiny_report_writes_markdown_html_and_a_csv_for_every_table(tiny_report)
     assert "<img src=\"data:image/png;base64," in page and 'src="http' not in page
 
 
+class _Collecting:
+    """The report surface convergence_section writes to, recording the table names."""
+
+    def __init__(self):
+        self.tables = []
+
+    def paragraph(self, text):
+        pass
+
+    def table(self, name, title, frame):
+        self.tables.append((name, len(frame)))
+
+    def image(self, data, name, caption):
+        pass
+
+
+def test_convergence_section_replaces_a_stale_run_in_its_own_folder_and_reuses_a_current_one(tmp_path):
+    from flipbench.report.convergence import convergence_section
+    logs = []
+    stale = ConvergenceSpec(DAM, "python", (1.0, 2.0, 4.0), TINY_SLAB + ("time.end=0.01",))
+    convergence_section(_Collecting(), stale, tmp_path, logs.append)
+    current = ConvergenceSpec(DAM, "python", (1.0, 2.0, 4.0), TINY_SLAB)
+    report = _Collecting()
+    convergence_section(report, current, tmp_path, logs.append)  # another resolved case: replaced
+    assert report.tables and report.tables[0][1] > 0
+    assert not any("reusing" in line for line in logs)
+    logs.clear()
+    convergence_section(_Collecting(), current, tmp_path, logs.append)
+    assert sum("reusing" in line for line in logs) == 3
+
+
 def test_tiny_report_records_commit_machine_and_case_hashes(tiny_report):
     _, out = tiny_report
     machine = pd.read_csv(out / "machine.csv").set_index("item")["value"]

@@ -41,9 +41,14 @@ def summary_table(study) -> pd.DataFrame:
 
 
 def convergence_section(report, spec: ConvergenceSpec, out: Path, log) -> tuple[str, tuple[str, ...]]:
-    """Run (or reuse) the study, add its table and plot; returns the case used, for provenance."""
+    """Run (or reuse) the study, add its table and plot; returns the case used, for provenance.
+
+    `out` is the report's own scratch folder (OUT/converge), so a run there of another resolved
+    case (an older solver default, a changed profile) is replaced, not refused as `flipbench
+    converge` refuses it in a user's folder; a run of the same resolved case is still reused.
+    """
     loaded = load_case(spec.case, list(spec.overrides))
-    study = run_study(loaded, spec.solver, spec.refinements, out, threads=spec.threads, log=log)
+    study = run_study(loaded, spec.solver, spec.refinements, out, threads=spec.threads, overwrite=True, log=log)
     files = write_study(study, out / loaded.case.name / spec.solver)
     spacing = ", ".join(f"{r.h * 1000:.3g} mm (refine {r.refine:g})" for r in study.runs)
     report.paragraph(
