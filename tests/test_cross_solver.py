@@ -67,6 +67,19 @@ def in_input_order(solver, array) -> np.ndarray:
     return np.asarray(array)[np.argsort(np.asarray(solver.particle_ids))]
 
 
+def assert_states_agree(case, cpp, python) -> None:
+    """Positions (relative to the domain), velocities and pressures (relative to each field's
+    scale) agree to 1e-4."""
+    size = np.asarray(case.domain.size)
+    x_cpp, x_py = in_input_order(cpp, cpp.positions), in_input_order(python, python.positions)
+    errors = {
+        "positions": float((np.abs(x_cpp - x_py) / size).max()),
+        "velocities": relative_error(in_input_order(cpp, cpp.velocities), in_input_order(python, python.velocities)),
+        "pressure": relative_error(cpp.pressure, python.pressure),
+    }
+    assert max(errors.values()) <= 1e-4, errors
+
+
 def advance(solvers, steps: int) -> None:
     for _ in range(steps):
         for solver in solvers:
@@ -136,14 +149,7 @@ def test_other_options_agree_on_positions_velocities_and_pressures_after_10_step
     scene, overrides = OPTION_VARIANTS[variant]
     case, cpp, python = both_solvers(scene, overrides)
     advance((cpp, python), 10)
-    size = np.asarray(case.domain.size)
-    x_cpp, x_py = in_input_order(cpp, cpp.positions), in_input_order(python, python.positions)
-    errors = {
-        "positions": float((np.abs(x_cpp - x_py) / size).max()),
-        "velocities": relative_error(in_input_order(cpp, cpp.velocities), in_input_order(python, python.velocities)),
-        "pressure": relative_error(cpp.pressure, python.pressure),
-    }
-    assert max(errors.values()) <= 1e-4, errors
+    assert_states_agree(case, cpp, python)
 
 
 #: pressure.warm_start: both solvers start each pressure CG from the best multiple of the last
@@ -169,14 +175,7 @@ def test_warm_started_pressure_agrees_and_saves_iterations_in_both_solvers(varia
     scene, overrides = WARM_VARIANTS[variant]
     case, cpp, python = both_solvers(scene, overrides)
     warm = {s.name: pressure_iterations(s, 10) for s in (cpp, python)}
-    size = np.asarray(case.domain.size)
-    x_cpp, x_py = in_input_order(cpp, cpp.positions), in_input_order(python, python.positions)
-    errors = {
-        "positions": float((np.abs(x_cpp - x_py) / size).max()),
-        "velocities": relative_error(in_input_order(cpp, cpp.velocities), in_input_order(python, python.velocities)),
-        "pressure": relative_error(cpp.pressure, python.pressure),
-    }
-    assert max(errors.values()) <= 1e-4, errors
+    assert_states_agree(case, cpp, python)
     assert warm["cpp"] == warm["python"]
     cold_overrides = [o for o in overrides if o not in WARM_START] + COLD_START
     _, cpp_cold, python_cold = both_solvers(scene, cold_overrides)

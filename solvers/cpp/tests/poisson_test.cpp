@@ -15,18 +15,17 @@
 namespace flipcore {
 namespace {
 
-// A 24 x 20 x 16 box (7,680 cells, above the parallel threshold of 4,096
-// unknowns): solid box walls, air in a slab at the top and in a column, the
-// rest unknowns; a fixed pseudo-random right-hand side.
-void fill_system(PoissonWorkspace& ws, int threads, double shift = 0.0) {
-  const Dims d{24, 20, 16};
+// Solid box walls, air in a slab three cells deep at the top and in a column
+// three cells wide from x = column_x (z 4 to 6), the rest unknowns; a
+// pseudo-random right-hand side from `seed`.
+void fill_walled_box(PoissonWorkspace& ws, const Dims& d, int threads, int column_x, std::uint32_t seed,
+                     double shift) {
   ws.reset(d, shift);
-  std::uint32_t seed = 12345u;
   for (int k = 0; k < d.nz; ++k)
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
         const std::size_t c = d.index(i, j, k);
-        const bool air = j >= 17 || (i >= 10 && i < 13 && k >= 4 && k < 7);
+        const bool air = j >= d.ny - 3 || (i >= column_x && i < column_x + 3 && k >= 4 && k < 7);
         std::uint8_t open = 0;
         const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
         for (int a = 0; a < 3; ++a) {
@@ -39,6 +38,12 @@ void fill_system(PoissonWorkspace& ws, int threads, double shift = 0.0) {
         ws.b[c] = air ? 0.0 : double(seed >> 8) / double(1u << 24) - 0.5;
       }
   ws.finalize(threads);
+}
+
+// A 24 x 20 x 16 box (7,680 cells, above the parallel threshold of 4,096
+// unknowns), the column at x = 10.
+void fill_system(PoissonWorkspace& ws, int threads, double shift = 0.0) {
+  fill_walled_box(ws, Dims{24, 20, 16}, threads, 10, 12345u, shift);
 }
 
 SolveSettings settings(Preconditioner p) {
@@ -146,28 +151,8 @@ TEST(PoissonTuning, EachSolveKindTunesItsOwnThreadCount) {
 namespace flipcore {
 namespace {
 
-// A box of d cells with the same pattern (air slab on top, an air column).
-void fill_box(PoissonWorkspace& ws, const Dims& d, int threads) {
-  ws.reset(d, 0.0);
-  std::uint32_t seed = 777u;
-  for (int k = 0; k < d.nz; ++k)
-    for (int j = 0; j < d.ny; ++j)
-      for (int i = 0; i < d.nx; ++i) {
-        const std::size_t c = d.index(i, j, k);
-        const bool air = j >= d.ny - 3 || (i >= d.nx / 2 && i < d.nx / 2 + 3 && k >= 4 && k < 7);
-        std::uint8_t open = 0;
-        const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
-        for (int a = 0; a < 3; ++a) {
-          if (at[a] > 0) open |= neighbour_bit(a, 0);
-          if (at[a] + 1 < n[a]) open |= neighbour_bit(a, 1);
-        }
-        seed = seed * 1664525u + 1013904223u;
-        ws.open[c] = open;
-        ws.unknown[c] = air ? 0 : 1;
-        ws.b[c] = air ? 0.0 : double(seed >> 8) / double(1u << 24) - 0.5;
-      }
-  ws.finalize(threads);
-}
+// Any box, the column in the middle of x.
+void fill_box(PoissonWorkspace& ws, const Dims& d, int threads) { fill_walled_box(ws, d, threads, d.nx / 2, 777u, 0.0); }
 
 SolveSettings multigrid_settings() {
   SolveSettings s;
