@@ -9,6 +9,7 @@ the real solvers.
 from __future__ import annotations
 
 import math
+import signal
 import time as _time
 from pathlib import Path
 
@@ -113,3 +114,14 @@ def small_dam():
 def fake_solver_factory():
     return fake_factory
 
+
+@pytest.fixture
+def ctrl_c_reaches_children():
+    """For tests that send SIGINT to a child: a non-interactive shell starts a background job
+    (as CI may start the tests) with SIGINT ignored, children inherit that, and Python then
+    never raises KeyboardInterrupt, so the test would test the shell. While the test runs,
+    SIGINT here has Python's handler, which exec resets to the default action in a child."""
+    previous = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)

@@ -85,7 +85,7 @@ def test_each_bad_input_ends_within_10_s_with_exit_2_under_a_2_gib_cap(tmp_path,
 
 @pytest.mark.parametrize("signum, why", [(signal.SIGINT, "Ctrl-C"), (signal.SIGTERM, "SIGTERM")])
 @pytest.mark.parametrize("solver", ["cpp", "python"])
-def test_a_signal_ends_a_run_as_interrupted_within_10_s(tmp_path, signum, why, solver):
+def test_a_signal_ends_a_run_as_interrupted_within_10_s(tmp_path, signum, why, solver, ctrl_c_reaches_children):
     folder = tmp_path / "o" / "dam_break_2d" / solver
     proc = subprocess.Popen([sys.executable, "-m", "flipbench.cli", "run", str(DAM), "--solver", solver,
                              "--out", str(tmp_path / "o"), "--threads", "1", "--set", "time.end=5"],

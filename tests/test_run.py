@@ -425,7 +425,7 @@ def test_compiler_flags_fall_back_to_the_cmake_cache_of_the_newest_build(tmp_pat
     assert provenance.cmake_build_info(tmp_path / "nowhere") is None
 
 
-def test_sigint_to_a_real_run_exits_two_and_keeps_readable_files(tmp_path):
+def test_sigint_to_a_real_run_exits_two_and_keeps_readable_files(tmp_path, ctrl_c_reaches_children):
     """Ctrl-C, as a terminal sends it, to a `flipbench run` subprocess."""
     command = [sys.executable, "-m", "flipbench.cli", "run", str(DAM_BREAK_2D), "--solver", "python",
                "--out", str(tmp_path), *SMALL_ARGS, "--set", "time.end=5"]
