@@ -60,8 +60,14 @@ MemoryUse memory_use(const State& s) {
     g += bytes(s.velocity[a].data) + bytes(s.velocity_old[a].data) + bytes(s.flip_pairs[a]) + bytes(s.accumulator[a]) +
          bytes(s.face_flags[a].data) + bytes(s.face_valid[a].data);
   if (s.dc) {
-    g += bytes(s.dc->solve_cell.data) + bytes(s.dc->triggered.data);
-    for (const Field<float>& f : s.dc->displacement) g += bytes(f.data);
+    const DensityCorrectionBuffers& dc = *s.dc;
+    // Per particle: the move scratch, the local scope's particle list and the
+    // resampling rows and sub-cell order (reserved for a cell of every particle).
+    m.particle_bytes += bytes(dc.move_length) + bytes(dc.window_particles) + bytes(dc.resample_rows) +
+                        bytes(dc.resample_order);
+    g += bytes(dc.solve_cell.data) + bytes(dc.triggered.data);
+    for (const Field<float>& f : dc.displacement) g += bytes(f.data);
+    for (const Field<std::uint8_t>& f : dc.window_scratch) g += bytes(f.data);
   }
   if (s.poisson) {
     const PoissonWorkspace& w = *s.poisson;

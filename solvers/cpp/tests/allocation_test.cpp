@@ -168,4 +168,27 @@ INSTANTIATE_TEST_SUITE_P(
     [](const ::testing::TestParamInfo<Variant>& info) { return std::string(info.param.name); });
 
 }  // namespace
+// Solver::memory() counts every per-particle buffer: with the density
+// correction, local scope and resampling on, the move scratch (4 B), the local
+// particle list (4 B) and the resampling buffers (8 B) are on top of the 52 B
+// of the particle arrays, and the whole stays within 100 B per particle.
+TEST(MemoryUse, CountsTheDensityCorrectionBuffersAndStaysWithin100BytesPerParticle) {
+  Scene scene = make_scene(16, 16, 16, 0.01);
+  scene.config.particles_per_cell = 8;
+  add_box(scene, {0, 0, 0}, {0.08, 0.08, 0.08}, 3.0);
+  Solver plain = scene.solver(1);
+  for (int n = 0; n < 3; ++n) plain.step();
+  scene.config.density_correction_on = true;
+  scene.config.density_correction.mode = DensityMode::always;
+  scene.config.density_correction.scope = DensityScope::local;
+  scene.config.density_correction.resample_above = 1.5;
+  Solver corrected = scene.solver(1);
+  for (int n = 0; n < 3; ++n) corrected.step();
+  const double n = double(scene.positions.size() / 3);
+  const double plain_per_particle = double(plain.memory().particle_bytes) / n;
+  const double corrected_per_particle = double(corrected.memory().particle_bytes) / n;
+  EXPECT_GE(corrected_per_particle - plain_per_particle, 16.0);
+  EXPECT_LE(corrected_per_particle, 100.0);
+}
+
 }  // namespace flipcore::testing
