@@ -27,6 +27,7 @@ from flipbench import metrics, runner
 from flipbench.cases import load_case
 from flipbench.seeding import seed_particles
 from flipbench.solver_api import make_solver
+from scenes import input_order
 
 CASES = Path(__file__).resolve().parents[1] / "cases"
 CPP_PROBLEM = runner.solver_problem("cpp")
@@ -62,19 +63,14 @@ def relative_error(a, b) -> float:
     return float(difference / scale) if scale > 0 else float(difference)
 
 
-def in_input_order(solver, array) -> np.ndarray:
-    """Rows of a per-particle array sorted back to the input order."""
-    return np.asarray(array)[np.argsort(np.asarray(solver.particle_ids))]
-
-
 def assert_states_agree(case, cpp, python) -> None:
     """Positions (relative to the domain), velocities and pressures (relative to each field's
     scale) agree to 1e-4."""
     size = np.asarray(case.domain.size)
-    x_cpp, x_py = in_input_order(cpp, cpp.positions), in_input_order(python, python.positions)
+    x_cpp, x_py = input_order(cpp, cpp.positions), input_order(python, python.positions)
     errors = {
         "positions": float((np.abs(x_cpp - x_py) / size).max()),
-        "velocities": relative_error(in_input_order(cpp, cpp.velocities), in_input_order(python, python.velocities)),
+        "velocities": relative_error(input_order(cpp, cpp.velocities), input_order(python, python.velocities)),
         "pressure": relative_error(cpp.pressure, python.pressure),
     }
     assert max(errors.values()) <= 1e-4, errors
@@ -93,7 +89,7 @@ def test_pic_euler_positions_densities_and_pressures_agree_after_1_and_10_steps(
     for done, steps in ((1, 1), (10, 9)):
         advance((cpp, python), steps)
         assert cpp.time == pytest.approx(python.time, rel=1e-6), f"after {done} steps"
-        x_cpp, x_py = in_input_order(cpp, cpp.positions), in_input_order(python, python.positions)
+        x_cpp, x_py = input_order(cpp, cpp.positions), input_order(python, python.positions)
         position_error = float((np.abs(x_cpp - x_py) / size).max())  # relative to the domain
         errors = {
             "positions": position_error,

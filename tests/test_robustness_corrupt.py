@@ -138,10 +138,11 @@ def test_every_verb_on_every_corrupted_file_exits_0_1_or_2_in_one_line(pristine,
     bad, counts, unread = [], {0: 0, 1: 0, 2: 0}, []
     labels = [label for label, _, _ in _targets(pristine, tmp_path / "probe")]
     for index, label in enumerate(labels):
-        work = tmp_path / f"w{index}_pristine"
-        _, _, args = _targets(pristine, work)[index]
-        pristine_outcome = _call(args, capsys)
-        shutil.rmtree(work, ignore_errors=True)
+        pristine_work = tmp_path / f"w{index}_pristine"
+        _, _, args = _targets(pristine, pristine_work)[index]
+        pristine_code, pristine_err = _call(args, capsys)
+        pristine_err = pristine_err.replace(str(pristine_work), "")  # each call has its own folder
+        shutil.rmtree(pristine_work, ignore_errors=True)
         changed = 0
         for how in CORRUPTIONS:
             work = tmp_path / f"w{index}_{how}"
@@ -152,8 +153,7 @@ def test_every_verb_on_every_corrupted_file_exits_0_1_or_2_in_one_line(pristine,
                 bad.append(f"{label} {how}: exit {code}: {err.strip()[-300:]}")
             else:
                 counts[code] += 1
-            changed += (code, err.replace(str(work), "")) != (pristine_outcome[0],
-                                                              pristine_outcome[1].replace(str(work), ""))
+            changed += (code, err.replace(str(work), "")) != (pristine_code, pristine_err)
             shutil.rmtree(work, ignore_errors=True)
         if not changed:
             unread.append(label)

@@ -186,11 +186,15 @@ def timestamp() -> str:
 
 
 def collect(threads: int | None = None) -> dict[str, Any]:
-    """Everything above in one dict: git, machine, compiler, libraries, python, timestamp."""
+    """Everything above in one dict: git, machine, compiler, libraries, python, timestamp.
+
+    The compiler comes first: build_info() loads the C++ module, which sets the OpenMP wait
+    policy the machine record then reports (cpp_solver.OMP_WAIT_POLICY unless the user set one)."""
+    compiler = build_info()
     return {
         "git": git_info(),
         "machine": machine_info(threads),
-        "compiler": build_info(),
+        "compiler": compiler,
         "libraries": library_versions(),
         "python": python_info(),
         "timestamp": timestamp(),
