@@ -15,7 +15,11 @@ resampling, no diagnostics):
    stays half a particle spacing from walls and obstacle faces;
 4. resampling: particles stacked on one spot are spread over their cell,
    deterministically, count unchanged, velocities from the grid;
-5. diagnostics: dc_max_displacement, dc_resampled_cells and rho_p01.
+5. diagnostics: dc_max_displacement, dc_resampled_cells and rho_p01;
+6. passes: one linearized pass removes only about half of a one-cell excess,
+   next to a wall as inside (so dense_blob's late-time band next to the walls
+   is no wall artefact of the correction); the default passes remove it
+   (fails on one pass per step).
 """
 
 from __future__ import annotations
@@ -285,3 +289,56 @@ def test_steps_and_metrics_tables_carry_the_correction_diagnostics(solver, tmp_p
     assert steps["dc_max_displacement"].iloc[0] > 0 and steps["dc_resampled_cells"].iloc[0] > 0
     assert "rho_p01" in table.columns
     assert (table["rho_p01"] <= table["rho_p50"]).all()
+
+
+# --------------------------------------------------------------------------- 6. passes
+
+
+def _pool_with_one_packed_cell(case, packed: tuple[int, int, int]) -> Particles:
+    """A resting pool six cells deep (a 2 x 2 x 2 lattice per cell) whose cell `packed` holds three
+    lattice rows along x instead of two (rho/rho0 ~1.23)."""
+    h = case.cell_size
+    nx, _, nz = case.cells
+    rows = []
+    for i, j, k in np.ndindex(nx, 6, nz):
+        along_x = (np.arange(3) + 0.5) / 3 if (i, j, k) == packed else np.array([0.25, 0.75])
+        rows.append(np.stack(np.meshgrid(i + along_x, j + np.array([0.25, 0.75]), k + np.array([0.25, 0.75]),
+                                         indexing="ij"), axis=-1).reshape(-1, 3))
+    return at_rest(np.concatenate(rows) * h)
+
+
+def _one_cell_excess_after_a_step(solver: str, cell_x: int, passes: int | None) -> tuple[float, float]:
+    """(before, after) rho/rho0 of the packed cell (cell_x, 2, 5) around one step of a 10^3 pool."""
+    overrides = ["domain.cells=[10,10,10]", "particles_per_cell=8", *ALWAYS]
+    if passes is not None:
+        overrides.append(f"density_correction.passes={passes}")
+    case = load_case(CASES / "dense_blob", overrides).case
+    cell = (cell_x, 2, 5)
+    particles = _pool_with_one_packed_cell(case, cell)
+    before = metrics.density_ratio(particles.positions.astype(np.float64), case)[cell]
+    s = make_solver(solver, case, particles, threads=1)
+    s.step()
+    return float(before), float(metrics.density_ratio(np.asarray(s.positions, dtype=np.float64), case)[cell])
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_one_pass_removes_about_half_of_a_one_cell_excess_next_to_a_wall_as_inside(solver):
+    """The dense_blob band (max rho/rho0 1.1-1.3 at late times, often in the second cell from a wall)
+    is no wall artefact of the correction: one linearized pass removes the same share of a one-cell
+    excess in the second cell from the +x wall as inside (about 45 %: the splat spreads a cell's
+    volume change over its neighbours, its own share (3/4)^3), and leaves the cell above 1.1."""
+    before, inside = _one_cell_excess_after_a_step(solver, 4, passes=1)
+    _, second = _one_cell_excess_after_a_step(solver, 8, passes=1)
+    assert before > 1.2
+    assert inside > 1.1
+    assert abs(second - inside) < 0.01
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("cell_x", [4, 8, 9])
+def test_default_passes_remove_a_one_cell_excess(solver, cell_x):
+    """Each pass starts from a fresh density estimate; the default three take a 1.23 cell below 1.07
+    (one pass: 1.13), inside, in the second cell from the wall and in the wall cell."""
+    before, after = _one_cell_excess_after_a_step(solver, cell_x, passes=None)
+    assert before > 1.2
+    assert after < 1.07

@@ -8,6 +8,10 @@ from pydantic import Field, StrictBool, model_validator
 
 from .base import MAX_OUTPUTS, PositiveFloat, Strict
 
+#: density_correction.passes: dense_blob (always) reads max rho/rho0 above 1.1 at 89 % of its outputs
+#: in [1.5, 2] s with one pass, 32 % with three (docs/method.md stage 2).
+PASSES_DEFAULT = 3
+
 
 class Transfer(Strict):
     scheme: Literal["pic", "flip", "apic"] = Field("flip", description="Particle/grid transfer.")
@@ -71,6 +75,12 @@ class DensityCorrection(Solve):
         2.0,
         description="rho/rho0 above which a cell's particles are re-placed on a jittered sub-lattice "
         "of the cell before the solve [-], velocities from the grid; null turns resampling off.",
+    )
+    passes: Annotated[int, Field(strict=True, ge=1, le=16)] = Field(
+        PASSES_DEFAULT,
+        description="Corrections per step [-], each from a fresh density estimate of the moved particles "
+        "(docs/method.md stage 2): one linearized pass removes only about half of a one-cell excess. "
+        "`adaptive` runs a further pass only while some cell is still over the threshold.",
     )
 
 

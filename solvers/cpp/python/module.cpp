@@ -124,6 +124,7 @@ Config config_from_dict(const nb::dict& d) {
   const nb::object resample_above = item(dc, "resample_above", "density_correction.");
   c.density_correction.resample = !resample_above.is_none();
   if (c.density_correction.resample) c.density_correction.resample_above = get<double>(dc, "resample_above", "density_correction.");
+  c.density_correction.passes = get<int>(dc, "passes", "density_correction.");
   c.density_correction.solve = get_solve(dc, "density_correction.");
   c.pressure = get_solve(get_dict(d, "pressure"), "pressure.");
   c.pressure_warm_start = get<bool>(get_dict(d, "pressure"), "warm_start", "pressure.");
@@ -187,6 +188,7 @@ nb::dict default_config() {
   dc["max_error"] = s.max_error;
   dc["sides"] = s.sides == DensitySides::two_sided ? "two_sided" : "compress_only";
   dc["resample_above"] = s.resample ? nb::cast(s.resample_above) : nb::none();
+  dc["passes"] = s.passes;
   d["density_correction"] = dc;
   nb::dict pressure = solve_dict(c.pressure);
   pressure["warm_start"] = c.pressure_warm_start;

@@ -53,6 +53,7 @@ void validate(const Config& c) {
   validate_solve(c.viscosity_solve, "viscosity_solver");
   validate_solve(c.density_correction.solve, "density_correction");
   if (c.density_correction.margin < 0) bad("density_correction.margin must be >= 0");
+  if (c.density_correction.passes < 1) bad("density_correction.passes must be >= 1");
   require_positive(c.density_correction.alpha, "density_correction.alpha");
   if (!(c.density_correction.beta >= 0.0)) bad("density_correction.beta must be >= 0");
   require_positive(c.density_correction.max_error, "density_correction.max_error");

@@ -1,5 +1,6 @@
 // Stage 1: particle counts, cell types and the density splat rho_i / rho0.
 #include "flipcore/stages.hpp"
+#include "internal.hpp"
 #include "interpolation.hpp"
 #include "parallel.hpp"
 #include "scatter.hpp"
@@ -14,14 +15,12 @@ namespace {
 // face loops do not wait for each other, the caller's next barrier ends them.
 void classify_in_team(State& s, StageTeam& team) {
   const CellSort& sort = s.sort;
-  const std::array<int, 3>& ax = sort.key_axes;
-  const int n0 = s.cells.extent(ax[0]), n1 = s.cells.extent(ax[1]);
   const Dims d = s.cells;
   team_for(std::size_t(d.nz), team, [&](std::size_t k) {
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
         const int c[3] = {i, j, int(k)};
-        const std::size_t key = std::size_t(c[ax[0]]) + std::size_t(n0) * (c[ax[1]] + std::size_t(n1) * c[ax[2]]);
+        const std::size_t key = sort_key(s, c);
         const std::size_t cell = d.index(i, j, int(k));
         const std::int32_t count = std::int32_t(sort.bucket_start[key + 1] - sort.bucket_start[key]);
         s.particle_count[cell] = count;

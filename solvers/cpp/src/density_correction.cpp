@@ -128,44 +128,32 @@ double displace_particles(State& s, const std::vector<std::uint32_t>* only) {
   std::vector<float>& moved_by = s.dc->move_length;
   const std::size_t count = only ? only->size() : s.particles.count;
   moved_by.resize(s.particles.count);  // sized once, whatever `only` holds
-  // The largest move as parallel_max finds it (per 4096-particle block, then
-  // the blocks in order), in the same region as the moves.
-  const std::size_t blocks = (count + kReductionBlock - 1) / kReductionBlock;
-  std::vector<double>& partial = reduction_scratch(blocks);
-  StageTeam team(s.threads);
-#pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, count))
-  {
-    team_for((count + kBatch - 1) / kBatch, team, [&](std::size_t b) {
-      const std::size_t first = b * kBatch;
-      displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first)));
-    });
-    team_for_nowait(blocks, [&](std::size_t b) {
-      double m = 0.0;
-      for (std::size_t n = b * kReductionBlock; n < std::min(count, (b + 1) * kReductionBlock); ++n) {
-        const double t = moved_by[n];
-        if (!(t <= m)) m = t;  // keeps NaN, as parallel_max does
-      }
-      partial[b] = m;
-    });
-  }
-  double largest = 0.0;
-  for (double m : partial)
-    if (!(m <= largest)) largest = m;
-  return std::sqrt(largest);
+  parallel_for((count + kBatch - 1) / kBatch, s.threads, [&](std::size_t b) {
+    const std::size_t first = b * kBatch;
+    displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first)));
+  }, kMinParallelItems / kBatch);
+  return std::sqrt(parallel_max(count, s.threads, [&](std::size_t n) { return double(moved_by[n]); }));
 }
 
-}  // namespace
-
-void correct_density(State& s) {
+// One pass: threshold, solve cells, resampling, density solve and moves, from
+// the density and cell types stage 1 (or the previous pass's re-estimate) left.
+// Returns false when it moved nothing (not triggered, or q = 0).
+bool correct_density_once(State& s, bool first) {
   StepStats& st = s.stats;
   const DensityCorrectionSettings& dc = s.config.density_correction;
-  st.dc_cells_over = mark_cells_over_threshold(s, s.dc->triggered);
-  st.dc_triggered = dc.mode == DensityMode::always || (dc.mode == DensityMode::adaptive && st.dc_cells_over > 0);
-  if (!st.dc_triggered) return;
-  st.dc_solve_cells = select_solve_cells(s);
+  const long over = mark_cells_over_threshold(s, s.dc->triggered);
+  const bool triggered = dc.mode == DensityMode::always || (dc.mode == DensityMode::adaptive && over > 0);
+  const long solve_cells = triggered ? select_solve_cells(s) : 0;
+  if (first) {  // the step's trigger and solve set are those of its first pass
+    st.dc_cells_over = over;
+    st.dc_triggered = triggered;
+    st.dc_solve_cells = solve_cells;
+  }
+  if (!triggered) return false;
   if (dc.resample) {
-    st.dc_resampled_cells = resample_degenerate_cells(s);
-    if (st.dc_resampled_cells > 0) {
+    const long resampled = resample_degenerate_cells(s);
+    st.dc_resampled_cells += resampled;
+    if (resampled > 0) {
       s.sort.valid = particles_stay_in_sorted_slabs(s);
       s.grid_velocity_at_particle_valid = false;
     }
@@ -173,16 +161,37 @@ void correct_density(State& s) {
   PoissonWorkspace& ws = poisson_workspace(s);
   assemble_density_system(s, ws);
   const SolveResult result = solve_pcg(ws, SolveKind::density, dc.solve, s.threads);
-  st.dc_iterations = result.iterations;
+  st.dc_iterations += result.iterations;
   st.dc_residual = result.residual;
-  if (result.iterations == 0) return;  // q = 0: nothing moves
+  if (result.iterations == 0) return false;  // q = 0: nothing moves
   for (Field<float>& f : s.dc->displacement) f.fill(0.0f);
   subtract_cell_gradient(s, ws.x, -1.0, s.dc->displacement);
   const bool local = dc.scope == DensityScope::local;
-  st.dc_max_displacement = displace_particles(s, local ? &list_window_particles(s) : nullptr) / s.h;
+  const double moved = displace_particles(s, local ? &list_window_particles(s) : nullptr) / s.h;
+  st.dc_max_displacement = std::max(st.dc_max_displacement, moved);
   // The moves are small (mostly under a cell): usually P2G can skip its re-sort.
   s.sort.valid = (local && window_particles_stay_near_their_cells(s)) || particles_stay_in_sorted_slabs(s);
   s.grid_velocity_at_particle_valid = false;
+  return true;
+}
+
+}  // namespace
+
+// `passes` corrections, each from a fresh stage-1 estimate of the moved
+// particles (docs/method.md stage 2): one linearized pass removes only part of
+// a cell-sized excess, because the splat spreads a cell's volume change over
+// its neighbours.
+void correct_density(State& s) {
+  StepStats& st = s.stats;  // the sums and maxima over passes start afresh (run_stage too)
+  st.dc_iterations = 0;
+  st.dc_resampled_cells = 0;
+  st.dc_residual = 0.0;
+  st.dc_max_displacement = 0.0;
+  const int passes = s.config.density_correction.passes;
+  for (int pass = 0; pass < passes; ++pass) {
+    if (pass > 0) density_estimate_stage(s);
+    if (!correct_density_once(s, pass == 0)) break;
+  }
 }
 
 }  // namespace flipcore

@@ -120,6 +120,7 @@ TEST(AllocationFree, ResamplingACellDenserThanAnyBeforeDoesNotAllocate) {
   scene.config.density_correction_on = true;
   scene.config.density_correction.mode = DensityMode::always;
   scene.config.density_correction.resample_above = 1.5;
+  scene.config.density_correction.passes = 1;  // particle_count below is then the step's stage-1 count
   scene.config.density_correction.solve = {1e-4, 200, Preconditioner::mic0};
   scene.config.pressure = {1e-5, 500, Preconditioner::mic0};
   scene.config.dt_max = 0.005;

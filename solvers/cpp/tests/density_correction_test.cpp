@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <vector>
 
 #include "flipcore/stages.hpp"
 #include "scene.hpp"
@@ -119,6 +120,7 @@ TEST(DensityCorrection, InAFullClosedBoxNeverConcentratesParticles) {
   s.config.density_correction_on = true;
   s.config.density_correction.mode = DensityMode::always;
   s.config.density_correction.solve = {1e-4, 200, Preconditioner::mic0};
+  s.config.density_correction.passes = 1;  // one pass per step, so that every step leaves cells to correct
   testing::add_box(s, {0.0, 0.0, 0.0}, {0.08, 0.08, 0.08});
   Solver solver = s.solver();
   solver.step();
@@ -140,6 +142,53 @@ TEST(DensityCorrection, InAFullClosedBoxNeverConcentratesParticles) {
     EXPECT_LE(max_density(st), first_max) << "step " << n;
   }
   EXPECT_LT(max_density(solver.state()), 1.05f);
+}
+
+// A resting pool (2 x 2 x 2 lattice per cell, 8 per cell, air above row 6) with
+// one cell holding 3 lattice rows along x instead of 2 (rho/rho0 1.23): the
+// splat spreads a cell's volume change over its neighbours (own share
+// (3/4)^3), so one pass removes only about half of the excess, next to the +x
+// wall as inside; the default three passes bring it below 1.07
+// (docs/method.md stage 2, `passes`). Returns the cell's rho/rho0 after stage 2.
+float one_cell_excess_after_correction(int cell_x, int passes) {
+  constexpr int n = 10;
+  testing::Scene s = testing::make_scene(n, n, n, 0.01);
+  s.config.particles_per_cell = 8;
+  s.config.density_correction_on = true;
+  s.config.density_correction.mode = DensityMode::always;
+  s.config.density_correction.passes = passes;
+  const double h = s.config.h;
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < 6; ++j)
+      for (int i = 0; i < n; ++i) {
+        const bool packed = i == cell_x && j == 2 && k == 5;
+        const std::vector<double> rows = packed ? std::vector<double>{1.0 / 6, 0.5, 5.0 / 6} : std::vector<double>{0.25, 0.75};
+        for (double a : rows)
+          for (double b : {0.25, 0.75})
+            for (double c : {0.25, 0.75})
+              for (double x : {i + a, j + b, k + c}) {
+                s.positions.push_back(float(x * h));
+                s.velocities.push_back(0.0f);
+              }
+      }
+  Solver solver = s.solver();
+  solver.run_stage(Stage::density_estimate);
+  EXPECT_GT(solver.state().density.at(cell_x, 2, 5), 1.2f);
+  solver.run_stage(Stage::density_correction);
+  solver.run_stage(Stage::density_estimate);
+  return solver.state().density.at(cell_x, 2, 5);
+}
+
+TEST(DensityCorrection, OnePassRemovesAboutHalfOfAOneCellExcessNextToAWallAsInside) {
+  const float inside = one_cell_excess_after_correction(4, 1), second = one_cell_excess_after_correction(8, 1);
+  EXPECT_GT(inside, 1.1f);  // the limit of one linearized pass
+  EXPECT_NEAR(second, inside, 0.01f) << "the second cell from the wall is corrected as an inside cell";
+}
+
+TEST(DensityCorrection, DefaultPassesRemoveAOneCellExcess) {
+  const int passes = DensityCorrectionSettings{}.passes;
+  EXPECT_GE(passes, 3);
+  for (int cell_x : {4, 8, 9}) EXPECT_LT(one_cell_excess_after_correction(cell_x, passes), 1.07f) << "x = " << cell_x;
 }
 
 }  // namespace

@@ -86,6 +86,7 @@ TEST(LocalScope, UnlistedParticlesDoNotMoveAndTheBlobRelaxes) {
   s.config.density_correction.scope = DensityScope::local;
   s.config.density_correction.margin = 2;
   s.config.density_correction.alpha = 1.5;
+  s.config.density_correction.passes = 1;  // window_particles is the last pass's list
   testing::add_box(s, {0.0, 0.0, 0.0}, {1.6, 0.8, 0.4});                        // resting layer
   testing::add_box(s, {0.7, 0.5, 0.0}, {0.9, 0.7, 0.4}, 3.0, {0, 0, 0}, 5);     // packed, inside it
   Solver solver = s.solver();

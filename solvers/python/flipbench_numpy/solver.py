@@ -120,19 +120,39 @@ class NumpySolver:
         self._fluid_faces = self.grid.fluid_adjacent_faces(self._cell_type)
 
     def _density_correction(self, ctx: StepContext) -> None:
-        """docs/method.md stage 2 (thesis eqs. 17-19): always, or adaptive when a cell passes eq. 17."""
+        """docs/method.md stage 2 (thesis eqs. 17-19): always, or adaptive when a cell passes eq. 17.
+
+        `passes` times, each pass from a fresh stage-1 estimate of the moved particles; the step's
+        trigger and solve set are its first pass's, iterations and resampled cells add up, the
+        largest move is the largest of any pass, the residual is the last pass's.
+        """
         settings = self.case.density_correction
+        ctx.stats.update(dc_iterations=0, dc_resampled_cells=0, dc_residual=0.0, dc_max_displacement=0.0)
+        for number in range(settings.passes):
+            if number > 0:
+                self._density_estimate(ctx)
+            if not self._correct_density_once(ctx, settings, first=number == 0):
+                break
+
+    def _correct_density_once(self, ctx: StepContext, settings, first: bool) -> bool:
+        """One pass of stage 2; False when it moved nothing (not triggered, or q = 0)."""
         triggered = density.over_threshold(self._estimate, self._cell_type, settings, self.case.particles_per_cell)
         over = int(triggered.sum())
         runs = settings.mode == "always" or (settings.mode == "adaptive" and over > 0)
-        ctx.stats.update(dc_cells_over=over, dc_triggered=runs)
-        if runs:
-            result = density.correct_density(self._poisson, self._sampler(ctx), self._estimate, self._cell_type,
-                                             triggered, settings, self._resampler(settings))
-            ctx.sampler = None  # the particles moved
-            ctx.stats.update(dc_solve_cells=result.solve_cells, dc_iterations=result.iterations,
-                             dc_residual=result.residual, dc_max_displacement=result.max_displacement,
-                             dc_resampled_cells=result.resampled_cells)
+        if first:
+            ctx.stats.update(dc_cells_over=over, dc_triggered=runs)
+        if not runs:
+            return False
+        result = density.correct_density(self._poisson, self._sampler(ctx), self._estimate, self._cell_type,
+                                         triggered, settings, self._resampler(settings))
+        ctx.sampler = None  # the particles moved
+        stats = ctx.stats
+        if first:
+            stats["dc_solve_cells"] = result.solve_cells
+        stats.update(dc_iterations=stats["dc_iterations"] + result.iterations, dc_residual=result.residual,
+                     dc_max_displacement=max(stats["dc_max_displacement"], result.max_displacement),
+                     dc_resampled_cells=stats["dc_resampled_cells"] + result.resampled_cells)
+        return result.iterations > 0
 
     def _resampler(self, settings):
         """Stage 2's resampling of degenerate cells for this step, or None when it is off."""
