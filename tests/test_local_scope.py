@@ -21,9 +21,10 @@ from flipbench.solver_api import make_solver
 from scenes import NEEDS_CPP, SOLVERS, input_order
 
 BLOB = Path(__file__).resolve().parents[1] / "cases" / "small_blob"
-#: 24 x 16 x 2 cells of 2 cm: a 6-cell pool, a 2 x 2 x 2-cell blob 4 cells above it.
+#: 24 x 16 x 2 cells of 2 cm: a 6-cell pool, a 2 x 2 x 2-cell blob 4 cells above it. One correction
+#: pass per step: the tests compare one window with one global solve.
 SMALL = ["domain.refine=0.5", "density_correction.tolerance=1e-10", "density_correction.max_iterations=2000",
-         "pressure.tolerance=1e-8", "pressure.max_iterations=2000"]
+         "density_correction.passes=1", "pressure.tolerance=1e-8", "pressure.max_iterations=2000"]
 #: the blob lowered into the pool's surface: one component.
 TOUCHING = ["fluid.1.box={min: [0.22, 0.10, 0], max: [0.26, 0.14, 0.04]}"]
 
