@@ -53,19 +53,16 @@ def test_weight_beyond_a_wall_is_folded_back_and_air_cells_get_no_ghost_density(
     assert ratio.sum() == pytest.approx(1.0 / 8)
 
 
-def test_without_obstacles_the_density_is_the_liquid_fraction_and_the_volume_misses_only_the_excess():
+def test_without_obstacles_the_density_is_the_liquid_fraction_and_sums_to_the_mass():
     """Walls mirror the particles, so without obstacles stage 1's density and the liquid fraction
-    are one field; it sums to N / N_max, so V = (N / N_max - sum max(f - 1, 0)) h^3: the volume
-    drift is the change of the over-full excess and nothing else (dam_break_2d README)."""
+    are one field, and it sums to N / N_max (each particle adds exactly 1/N_max): the mass that
+    the volume divides by the mean density (tests/test_volume.py)."""
     case = make_case(cells=(5, 4, 2), h=0.5, ppc=8)
     rng = np.random.default_rng(3)
     points = rng.uniform(0.0, 1.0, size=(300, 3)) * np.asarray(case.domain.size)
     fraction = metrics.liquid_fraction(points, case)
     np.testing.assert_allclose(metrics.density_ratio(points, case), fraction, atol=1e-12)
     assert fraction.sum() == pytest.approx(300 / 8)
-    excess = np.maximum(fraction - 1.0, 0.0).sum()
-    assert excess > 0
-    assert metrics.volume(fraction, case) == pytest.approx((300 / 8 - excess) * case.cell_size**3)
 
 
 @pytest.mark.parametrize("per_axis", [2, 3])
@@ -119,18 +116,13 @@ def test_density_stats_of_no_fluid_are_nan_with_zero_overdense_fraction():
 # --------------------------------------------------------------------------- volume, cells
 
 
-def test_volume_counts_overdense_cells_as_full():
-    case = make_case(cells=(4, 1, 1), h=0.5)
-    ratio = np.array([2.0, 1.0, 0.5, 0.0]).reshape(4, 1, 1)
-    assert metrics.volume(ratio, case) == pytest.approx((1 + 1 + 0.5) * 0.125)
-
-
 def test_volume_drift_is_relative_to_the_initial_volume():
     case = make_case(cells=(2, 2, 1), h=1.0, ppc=8)
     full = lattice(case, 2)  # 32 particles, V = 4 m^3
     state = metrics.Views(full[: len(full) // 2], np.zeros((len(full) // 2, 3)))
     measured = metrics.measure(case, state, initial_volume=4.0, after_step=False)
-    # the first half of the lattice (x < 1) fills cell column i = 0 exactly: V = 2
+    # the first half of the lattice (x < 1) fills cell column i = 0 exactly: V = 2 (both cells
+    # touch air, so none is filled and the liquid counts at rest density)
     assert measured.row["volume"] == pytest.approx(2.0)
     assert measured.row["volume_drift"] == pytest.approx(-0.5)
     assert measured.row["fluid_cells"] == 2
@@ -161,7 +153,9 @@ def test_measure_computes_each_grid_estimate_once_with_the_stand_alone_results(m
     ratio = metrics.density_ratio(points, case)
     assert np.array_equal(got.ratio, ratio) and ratio[metrics.solid_mask(case)].max() == 0.0
     assert ratio[metrics.fluid_mask(points, case)].max() > 1.0  # the obstacles' ghost density is in
-    assert got.row["volume"] == metrics.volume(metrics.liquid_fraction(points, case), case)
+    fluid, solid = metrics.fluid_mask(points, case), metrics.solid_mask(case)
+    rho_mean = metrics.mean_density(ratio, metrics.filled_mask(fluid, solid))
+    assert got.row["rho_mean"] == rho_mean and got.row["volume"] == metrics.volume(len(points), rho_mean, case)
     assert got.row["fluid_cells"] == int(metrics.fluid_mask(points, case).sum())
     assert np.array_equal(got.histogram, metrics.density_histogram(ratio, metrics.fluid_mask(points, case)))
 

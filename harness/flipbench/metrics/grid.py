@@ -124,7 +124,7 @@ def density_ratio_of(fraction: np.ndarray, fluid: np.ndarray, solid: np.ndarray,
 
 
 def liquid_fraction(positions: np.ndarray, case: Case) -> np.ndarray:
-    """(nx, ny, nz) the particles' own share of each cell, for the volume and the depths.
+    """(nx, ny, nz) the particles' own share of each cell, for the dam-break depths.
 
     The stage-1 splat without the obstacles' ghost density (obstacles are no
     liquid), so every particle adds exactly 1/N_max.
@@ -136,3 +136,20 @@ def fluid_mask(positions: np.ndarray, case: Case, solid: np.ndarray | None = Non
     """(nx, ny, nz) bool: cells holding a particle that are not solid (method.md cell types)."""
     solid = solid_mask(case) if solid is None else solid
     return (particle_counts(positions, case) >= 1) & ~solid
+
+
+def filled_mask(fluid: np.ndarray, solid: np.ndarray) -> np.ndarray:
+    """(nx, ny, nz) bool: the cells the liquid fills, fluid cells none of whose 6 face neighbours is air.
+
+    Air is a cell that is neither fluid nor solid; a neighbour beyond a domain
+    wall is not air. A cell at the free surface is only partly covered, so its
+    splat reads below the liquid's density; these cells are left out of the
+    volume's mean density (quantities.mean_density).
+    """
+    air = np.pad(~fluid & ~solid, 1, constant_values=False)
+    inner = (slice(1, -1),) * 3
+    touches_air = np.zeros(fluid.shape, dtype=bool)
+    for axis in range(3):
+        for side in (slice(None, -2), slice(2, None)):
+            touches_air |= air[inner[:axis] + (side,) + inner[axis + 1:]]
+    return fluid & ~touches_air

@@ -20,6 +20,7 @@ from .grid import (
     CELL_SOLID,
     density_ratio,
     density_ratio_of,
+    filled_mask,
     fluid_mask,
     liquid_fraction,
     solid_mask,
@@ -32,6 +33,7 @@ from .quantities import (
     floor_speed,
     kinetic_energy,
     max_speed,
+    mean_density,
     particles_outside,
     potential_energy,
     volume,
@@ -85,7 +87,8 @@ def measure(case: Case, views: Views, initial_volume: float | None = None,
     fraction = liquid_fraction(positions, case)
     fluid = fluid_mask(positions, case, solid)
     ratio = density_ratio_of(fraction, fluid, solid, case)
-    vol = volume(fraction, case)
+    rho_mean = mean_density(ratio, filled_mask(fluid, solid))
+    vol = volume(int(np.isfinite(positions).all(axis=1).sum()), rho_mean, case)
     v0 = vol if initial_volume is None else initial_volume
     speed = max_speed(velocities)
     row: dict[str, float] = {
@@ -93,6 +96,7 @@ def measure(case: Case, views: Views, initial_volume: float | None = None,
         "particles_outside": particles_outside(positions, case),
         "volume": vol,
         "volume_drift": vol / v0 - 1.0 if v0 > 0 else 0.0,
+        "rho_mean": rho_mean,
         "fluid_cells": int(fluid.sum()),
     }
     if after_step and _has_faces(views):

@@ -55,9 +55,23 @@ def potential_energy(positions: np.ndarray, case: Case) -> float:
 # --------------------------------------------------------------------------- grid metrics
 
 
-def volume(fraction: np.ndarray, case: Case) -> float:
-    """V = sum_i min(f_i, 1) h^3 [m^3], f = liquid_fraction (the particle splat, no ghost density)."""
-    return float(np.minimum(fraction, 1.0).sum()) * case.cell_size**3
+def mean_density(ratio: np.ndarray, filled: np.ndarray) -> float:
+    """rho_bar: the mean rho/rho0 (density_ratio, ghost density included) over the filled cells
+    (grid.filled_mask); NaN when no cell is filled (a spray, a film one cell thick)."""
+    values = ratio[filled]
+    return float(values.mean()) if values.size else float("nan")
+
+
+def volume(particles: int, rho_mean: float, case: Case) -> float:
+    """V = mass / mean density = (N / N_max) h^3 / rho_bar [m^3] (docs/run-folder.md).
+
+    The splat's noise has zero mean, so a resting jittered liquid reads its
+    rest volume within the noise of a mean, and a liquid compressed by c reads
+    1/c of it. With no filled cell (rho_bar NaN) the grid resolves no density,
+    and the liquid counts at rest density: V = N h^3 / N_max, its rest volume.
+    """
+    rest = particles * case.particle_mass / case.physics.density
+    return rest / rho_mean if math.isfinite(rho_mean) else rest
 
 
 def divergence(u: np.ndarray, v: np.ndarray, w: np.ndarray, h: float) -> np.ndarray:

@@ -54,7 +54,7 @@ class ReferenceCheck(Strict):
 #: metrics.csv columns a cross-solver tolerance may name (plus level_<x> gauge columns);
 #: tests/test_cases.py checks this list against what the runner writes.
 COMPARABLE_COLUMNS = (
-    "particles", "particles_outside", "volume", "volume_drift", "fluid_cells",
+    "particles", "particles_outside", "volume", "volume_drift", "rho_mean", "fluid_cells",
     "div_l2", "div_linf", "div_l2_norm", "div_linf_norm", "rho_p01", "rho_p50", "rho_p95",
     "rho_p99", "rho_max", "frac_rho_over_1p1", "speed_max", "kinetic_energy", "potential_energy",
     "front_x", "front_x_particles", "column_height", "density_correction_steps",
