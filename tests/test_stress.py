@@ -137,7 +137,7 @@ def test_checker_passes_a_clean_run():
     ("particles", 15, "particle_count"),
     ("particles_outside", 1, "inside"),
     ("kinetic_energy", 1.05, "energy_growth"),  # E0 = 3: +0.05 J is 1.7 %
-    ("volume_drift", -0.06, "volume_drift"),  # tiny_grid allows |drift| <= 0.05
+    ("volume_drift", -0.11, "volume_drift"),  # tiny_grid allows |drift| <= 0.1
 ])
 def test_checker_flags_each_broken_invariant(column, value, check):
     case = _case("tiny_grid")

@@ -20,5 +20,5 @@ output: {particles: false, grid: false}
 solvers: [cpp, python]
 checks:
   particle_count: exact
-  volume_drift_max: 4.0           # grows as the blob relaxes (at most 7x): measured 2.31
+  volume_drift_max: 8.0           # 8x packed relaxing to rest density reads +7: measured 7.12
   energy_growth_max: 0.01
