@@ -27,6 +27,6 @@ output: {particles: false, grid: false}
 solvers: [cpp, python]
 checks:
   particle_count: exact
-  # No volume_drift_max: the volume metric starts at the packed block's volume and grows ~4.6x
-  # as the block relaxes to rest density (as in dense_blob).
+  # No volume_drift_max: the volume metric (mass / mean density) starts at the packed block's volume
+  # (rho_mean 4.57) and grows ~4.6x as the block relaxes to rest density (as in dense_blob).
   density_max: 2.0

@@ -133,7 +133,7 @@ def surprising_notes(results: list[ThresholdResult]) -> list[str]:
         if packed > 1.0 and grown:
             shown = ", ".join(f"{m} {d:.3f}" for m, d in drift.items())
             notes.append(f"{result.case_name} ({result.spec.solver}) is seeded at {packed:g} times rest density. "
-                         f"Volume counts each cell at most once (min(ρ/ρ0, 1) h³), so as the packed blob "
+                         f"Volume is mass over the mean density of the filled cells, so as the packed blob "
                          f"relaxes towards rest density, faster where the density correction pushes it apart, "
                          f"its measured volume grows towards {packed:g} times the initial one: max |volume "
                          f"drift| {shown}. This is the initial packing resolving, not fluid being created.")
