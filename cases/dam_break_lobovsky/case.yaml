@@ -20,6 +20,6 @@ measurements:
 solvers: [cpp, python]
 checks:
   particle_count: exact
-  volume_drift_max: 0.08         # FLIP without density correction: measured 0.058 at 1.2 s
+  volume_drift_max: 0.08         # FLIP without density correction: measured 0.036 at 1.2 s
   references:                    # h/H at every gauge, measured: see README "Validation"
     lobovsky_2014_levels: {rms_max: 0.25}

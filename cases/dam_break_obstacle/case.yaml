@@ -6,4 +6,4 @@ obstacles:
   - {min: [0.292, 0, 0], max: [0.316, 0.048, 0.0146]}
 time: {end: 0.5, cfl: 1.0, dt_max: 0.002, output_every: 0.01}
 checks:
-  volume_drift_max: 0.1          # the splash over the obstacle: measured 0.077 at 0.5 s (FLIP, no density correction)
+  volume_drift_max: 0.1          # the splash over the obstacle: measured 0.041 at 0.5 s (FLIP, no density correction)

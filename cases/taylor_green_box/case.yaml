@@ -19,7 +19,7 @@ time: {end: 2.0, cfl: 0.5, dt_max: 0.01, output_every: 0.05}
 solvers: [cpp, python]
 checks:
   particle_count: exact
-  volume_drift_max: 0.04         # flip measured 0.027 at 2 s (particle clustering in the vortex)
+  volume_drift_max: 0.04         # flip measured 0.0027 over 2 s (particle clustering in the vortex)
   references:                      # E/E0 error, measured on flip (this file): see README "Validation"
     taylor_green_energy: {rms_max: 0.06, max_max: 0.1}
     jaxcfd_taylor_green_energy: {rms_max: 0.06, max_max: 0.1}

@@ -13,8 +13,9 @@ uses are public so that validation and reports can reuse a single definition.
 Units are SI; density is the dimensionless ratio rho/rho0.
 
 Modules: `grid` (particle-to-grid estimates: masks, counts, rho/rho0, liquid
-fraction), `quantities` (the scalar metrics of a state: particles, energies,
-volume, divergence, density statistics), `dam_break` (depth profile, surge
+fraction, the filled cells), `quantities` (the scalar metrics of a state:
+particles, energies, volume = mass / mean density, divergence, density
+statistics), `dam_break` (depth profile, surge
 front, column height, gauges) and `measurement` (`measure` and the VTK
 fields). Import any of their names from `flipbench.metrics`.
 """
