@@ -259,6 +259,8 @@ def _tiny_profile(tmp_path: Path) -> Profile:
 @pytest.fixture(scope="module")
 def tiny_report(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("report")
+    (tmp / "out").mkdir()
+    (tmp / "out" / "error-2.txt").write_text("a traceback from an earlier build of this folder\n")
     code = build_report(tmp / "out", _tiny_profile(tmp), log=lambda _: None)
     return code, tmp / "out"
 
@@ -276,6 +278,7 @@ def test_tiny_report_writes_markdown_html_and_a_csv_for_every_table(tiny_report)
         assert (out / image).stat().st_size > 1000, image
     page = (out / "index.html").read_text()
     assert "<img src=\"data:image/png;base64," in page and 'src="http' not in page
+    assert not list(out.glob("error-*.txt")), "an earlier build's error file outlived a build that did not fail"
 
 
 class _Collecting:

@@ -28,13 +28,28 @@ def pause(name: str) -> None:
     if os.environ.get(PAUSE_AT) != name:
         return
     _hits[name] = _hits.get(name, 0) + 1
-    if _hits[name] <= int(os.environ.get(PAUSE_SKIP) or 0):
+    if _hits[name] <= _skip():
         return
-    marker = Path(os.environ.get(PAUSE_DIR) or ".") / f"{name}.{os.getpid()}"
+    marker = _folder() / f"{name}.{os.getpid()}"
     marker.touch()
     deadline = time.monotonic() + MAX_PAUSE_S
     while marker.exists() and time.monotonic() < deadline:
         time.sleep(0.002)
+
+
+def _skip() -> int:
+    raw = os.environ.get(PAUSE_SKIP) or "0"
+    if not raw.strip().isdigit():
+        raise RuntimeError(f"{PAUSE_SKIP}={raw!r} is not a count of hits to skip (a whole number >= 0)")
+    return int(raw)
+
+
+def _folder() -> Path:
+    folder = Path(os.environ.get(PAUSE_DIR) or ".")
+    if not folder.is_dir():
+        raise RuntimeError(f"{PAUSE_DIR}={str(folder)!r} is not a folder: the pause point "
+                           f"cannot leave its marker there")
+    return folder
 
 
 def markers(folder: Path, name: str) -> list[Path]:

@@ -1,4 +1,4 @@
-"""Where the project's data lives: cases/, reference/, sweeps/.
+"""Where the project's data lives: cases/, reference/, sweeps/ and the report plans in reports/.
 
 One answer for every module. In order:
 1. `FLIPBENCH_ROOT`, if set;

@@ -99,4 +99,14 @@ if(FLIPBENCH_PYTHON)
       install(DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}/../../${data_dir}" DESTINATION flipbench/data)
     endif()
   endforeach()
+  # The report plans and profiles (reports/<name>/plan.yaml, profile.yaml) too, without the
+  # outputs beside them, so `flipbench report NAME` works outside a checkout.
+  file(GLOB report_plans RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}/../../reports"
+       "${CMAKE_CURRENT_SOURCE_DIR}/../../reports/*/plan.yaml"
+       "${CMAKE_CURRENT_SOURCE_DIR}/../../reports/*/profile.yaml")
+  foreach(report_plan ${report_plans})
+    get_filename_component(report_name "${report_plan}" DIRECTORY)
+    install(FILES "${CMAKE_CURRENT_SOURCE_DIR}/../../reports/${report_plan}"
+            DESTINATION "flipbench/data/reports/${report_name}")
+  endforeach()
 endif()

@@ -65,6 +65,7 @@ class ReportBuild:
 
     def build(self) -> int:
         started = time.perf_counter()
+        self._remove_stale_errors()
         self._introduction()
         for title, section in (("Density-correction threshold (thesis Table 4)", self.threshold_section),
                                ("Where a step's time goes", self.stages_section),
@@ -81,6 +82,12 @@ class ReportBuild:
         self.log(f"report: wrote {self.out / 'report.md'} and {self.out / 'index.html'} "
                  f"in {self.timings['total']:.0f} s")
         return EXIT_BROKEN if self.failed else EXIT_OK
+
+    def _remove_stale_errors(self) -> None:
+        """Delete the error-N.txt of an earlier build in this folder: each one left beside a report
+        that no longer fails would read as a failure of this one."""
+        for stale in self.out.glob("error-*.txt"):
+            stale.unlink()
 
     def _run_section(self, title: str, section: Callable[[], None]) -> None:
         run_section(self.report, self.out, title, section, self.failed, self.timings, self.log)
