@@ -136,6 +136,16 @@ def test_volume_drift_is_relative_to_the_initial_volume():
     assert measured.row["fluid_cells"] == 2
 
 
+def test_volume_error_compares_with_the_rest_volume_of_the_same_mass_where_the_drift_reads_zero():
+    case = make_case(cells=(2, 2, 2), h=1.0, ppc=8)
+    for per_axis, packing in ((2, 1.0), (3, 27 / 8)):  # at rest, then packed 3.375x
+        points = lattice(case, per_axis)
+        measured = metrics.measure(case, metrics.Views(points, np.zeros_like(points)), after_step=False)
+        assert measured.row["volume"] == pytest.approx(8.0)  # every cell full either way
+        assert measured.row["volume_drift"] == 0.0  # t = 0: its own reference
+        assert measured.row["volume_error"] == pytest.approx(1.0 / packing - 1.0)
+
+
 def test_measure_computes_each_grid_estimate_once_with_the_stand_alone_results(monkeypatch):
     """measure() splats, counts and masks once and builds rho/rho0 from them: bit for bit the same
     numbers as density_ratio, liquid_fraction and fluid_mask called on their own (obstacle, jittered lattice)."""

@@ -41,7 +41,8 @@ from .vocabulary import STEP_COUNTER_KEYS, STEP_SIZE
 SUMMARY_VERSION = 2
 #: metrics.csv columns, in order (gauge columns level_<x> follow `column_height`).
 METRICS_COLUMNS = (
-    "time", "step", "particles", "particles_outside", "volume", "volume_drift", "fluid_cells",
+    "time", "step", "particles", "particles_outside", "volume", "volume_drift", "volume_error",
+    "fluid_cells",
     "div_l2", "div_linf", "div_l2_norm", "div_linf_norm", "rho_p01", "rho_p50", "rho_p95",
     "rho_p99", "rho_max", "frac_rho_over_1p1", "speed_max", "kinetic_energy", "potential_energy",
     "front_x", "front_x_particles", "column_height", "density_correction_steps", "wall_ms_median",

@@ -35,6 +35,7 @@ from .quantities import (
     particles_outside,
     potential_energy,
     volume,
+    volume_error,
 )
 
 
@@ -93,6 +94,7 @@ def measure(case: Case, views: Views, initial_volume: float | None = None,
         "particles_outside": particles_outside(positions, case),
         "volume": vol,
         "volume_drift": vol / v0 - 1.0 if v0 > 0 else 0.0,
+        "volume_error": volume_error(vol, len(positions), case),
         "fluid_cells": int(fluid.sum()),
     }
     if after_step and _has_faces(views):

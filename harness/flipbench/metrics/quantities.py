@@ -60,6 +60,21 @@ def volume(fraction: np.ndarray, case: Case) -> float:
     return float(np.minimum(fraction, 1.0).sum()) * case.cell_size**3
 
 
+def rest_volume(particles: int, case: Case) -> float:
+    """N h^3 / particles_per_cell [m^3]: the volume the particles' mass fills at rest density."""
+    return particles * case.cell_size**3 / case.particles_per_cell
+
+
+def volume_error(vol: float, particles: int, case: Case) -> float:
+    """V / V_rest - 1: the measured volume against the rest volume of the same mass (NaN without particles).
+
+    Unlike the drift V(t)/V(0) - 1 it does not inherit the state at t = 0: a liquid seeded
+    packed (dense_blob) starts far below its rest volume and reads ~0 only once it has relaxed.
+    """
+    rest = rest_volume(particles, case)
+    return vol / rest - 1.0 if rest > 0 else float("nan")
+
+
 def divergence(u: np.ndarray, v: np.ndarray, w: np.ndarray, h: float) -> np.ndarray:
     """(nx, ny, nz) cell divergence of MAC face velocities [1/s] (thesis eq. 21)."""
     u, v, w = (np.asarray(a, dtype=np.float64) for a in (u, v, w))

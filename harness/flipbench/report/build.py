@@ -332,7 +332,7 @@ def _shown_point_columns(rows: list[dict], points: list[Point]) -> list[dict]:
     axes = list(dict.fromkeys(axis for p in points for axis, _ in p.labels))
     keep = ["study", "solver", *axes, "particles", "steps", "wall_s_per_sim_s", "ms_per_step_median"]
     errors = list(dict.fromkeys(k for row in rows for k in row if k.startswith("err_")))
-    keep += errors + ["volume_drift_abs_max", "dc_share", "error"]
+    keep += errors + ["volume_drift_abs_max", "volume_error_abs_max", "dc_share", "error"]
     return [{k: row.get(k) for k in keep} for row in rows]
 
 

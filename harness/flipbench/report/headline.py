@@ -88,8 +88,8 @@ def accuracy_line(result: ThresholdResult, records: list[dict]) -> str:
         return " / ".join(format(worst(m, column, absolute), fmt) for m in MODES_SHOWN)
 
     text = (f"**Accuracy** (off / always / adaptive, worst over the run): max ρ/ρ0 "
-            f"{per_mode('rho_max', '.3f')}, p99 ρ/ρ0 {per_mode('rho_p99', '.3f')}, max |volume drift| "
-            f"{per_mode('volume_drift', '.3f', absolute=True)}")
+            f"{per_mode('rho_max', '.3f')}, p99 ρ/ρ0 {per_mode('rho_p99', '.3f')}, max |volume error| (V against "
+            f"the particles' rest volume) {per_mode('volume_error', '.3f', absolute=True)}")
     fronts = _front_errors(records)
     if fronts:
         shown = " / ".join(f"{fronts[m]:.3g}" if m in fronts else "n/a" for m in MODES_SHOWN)
@@ -129,12 +129,15 @@ def surprising_notes(results: list[ThresholdResult]) -> list[str]:
         first = next(iter(result.modes.values()))
         packed = max((f.density_ratio for f in first.loaded.case.fluid), default=1.0)
         drift = {m: runs.sampled.worst("volume_drift", absolute=True) for m, runs in result.modes.items()}
+        final = {m: runs.sampled.samples[-1].row.get("volume_error", math.nan) for m, runs in result.modes.items()}
         grown = {m: d for m, d in drift.items() if math.isfinite(d) and d > 0.05}
         if packed > 1.0 and grown:
             shown = ", ".join(f"{m} {d:.3f}" for m, d in drift.items())
-            notes.append(f"{result.case_name} ({result.spec.solver}) is seeded at {packed:g} times rest density. "
-                         f"Volume counts each cell at most once (min(ρ/ρ0, 1) h³), so as the packed blob "
+            ends = ", ".join(f"{m} {e:+.3f}" for m, e in final.items())
+            notes.append(f"{result.case_name} ({result.spec.solver}) is seeded at {packed:g} times rest density, "
+                         f"so at t = 0 its liquid fills 1/{packed:g} of its rest volume. As the packed blob "
                          f"relaxes towards rest density, faster where the density correction pushes it apart, "
-                         f"its measured volume grows towards {packed:g} times the initial one: max |volume "
-                         f"drift| {shown}. This is the initial packing resolving, not fluid being created.")
+                         f"its measured volume grows towards the rest volume: max |volume drift| (against "
+                         f"t = 0) {shown}. This is the initial packing resolving, not liquid being created: "
+                         f"the volume error against the rest volume at the last sample is {ends}.")
     return notes

@@ -35,6 +35,7 @@ ERROR_NAMES = {
     "err_taylor_green_energy": "Taylor-Green energy error vs analytic (RMS of E/E0)",
     "err_jaxcfd_taylor_green_energy": "Taylor-Green energy error vs jax-cfd (RMS of E/E0)",
     "volume_drift_abs_max": "max |volume drift|",
+    "volume_error_abs_max": "max |volume error| (against the rest volume)",
 }
 COST = "wall_s_per_sim_s"
 
@@ -145,7 +146,8 @@ def point_label(labels: list) -> str:
 
 
 def error_columns(frame: pd.DataFrame) -> list[str]:
-    return [c for c in frame.columns if c.startswith("err_")] + ["volume_drift_abs_max"]
+    volume = [c for c in ("volume_drift_abs_max", "volume_error_abs_max") if c in frame.columns]
+    return [c for c in frame.columns if c.startswith("err_")] + volume
 
 
 def front_rows(study: Study) -> list[dict]:

@@ -212,6 +212,8 @@ def point_scalars(loaded: LoadedCase, summary: dict, frame, steps, errors: dict[
         "ms_per_step_median": float(steps["total_ms"].median()) if len(steps) else math.nan,
         "volume_drift_abs_max": float(after["volume_drift"].abs().max()),
         "volume_drift_final": float(frame["volume_drift"].iloc[-1]),
+        "volume_error_abs_max": float(after["volume_error"].abs().max()) if "volume_error" in after else math.nan,
+        "volume_error_final": float(frame["volume_error"].iloc[-1]) if "volume_error" in frame else math.nan,
         "rho_max": float(after["rho_max"].max()),
         "div_linf_norm_max": float(after["div_linf_norm"].max()) if "div_linf_norm" in after else math.nan,
         "dc_share": float(steps["dc_triggered"].mean()) if len(steps) else math.nan,

@@ -69,6 +69,7 @@ def point_rows(result: MapResult, spec: ThresholdMap) -> list[dict]:
             "rho_p99_after_settle": lockstep.max_after(sampled, "rho_p99", spec.settle_time),
             "time_above_limit_s": lockstep.time_above(sampled, "rho_max", spec.density_limit),
             "volume_drift_abs_max": lockstep.max_after(sampled, "volume_drift", absolute=True),
+            "volume_error_abs_max": lockstep.max_after(sampled, "volume_error", absolute=True),
             "front_rms": front_error(loaded, sampled),
         })
     return rows
@@ -97,7 +98,8 @@ def write_section(report: Report, spec: ThresholdMap, results: list[MapResult]) 
         f"(ci_coverage: its exact coverage; below 95 % with fewer than 6 repeats); per step next to it. "
         f"Accuracy from the first repeat's samples: max and p99 of rho/rho0 over fluid cells over time, "
         f"max rho/rho0 after t = {spec.settle_time:g} s, simulated time with max rho/rho0 above "
-        f"{spec.density_limit:g}, max |volume drift|, and (dam break) the RMS front error Z = x/a against "
+        f"{spec.density_limit:g}, max |volume drift| (against t = 0) and |volume error| (against the particles' "
+        f"rest volume), and (dam break) the RMS front error Z = x/a against "
         f"Martin & Moyce. `off` never corrects: its speed-up is the most any threshold can give.")
     if any(beta >= 1 for beta in spec.beta):
         report.paragraph(

@@ -163,6 +163,7 @@ def accuracy_rows(result: ThresholdResult) -> list[dict]:
             "rho_p99": sampled.worst("rho_p99"),
             "frac_rho_over_1p1": sampled.worst("frac_rho_over_1p1"),
             "volume_drift_max": sampled.worst("volume_drift", absolute=True),
+            "volume_error_max": sampled.worst("volume_error", absolute=True),
             "div_linf_norm_max": sampled.worst("div_linf_norm"),
             "samples": len(sampled.samples),
         })
