@@ -37,6 +37,7 @@ from .quantities import (
     particles_outside,
     potential_energy,
     volume,
+    volume_error,
 )
 
 
@@ -88,7 +89,8 @@ def measure(case: Case, views: Views, initial_volume: float | None = None,
     fluid = fluid_mask(positions, case, solid)
     ratio = density_ratio_of(fraction, fluid, solid, case)
     rho_mean = mean_density(ratio, filled_mask(fluid, solid))
-    vol = volume(int(np.isfinite(positions).all(axis=1).sum()), rho_mean, case)
+    particles = int(np.isfinite(positions).all(axis=1).sum())  # the mass the grid sees
+    vol = volume(particles, rho_mean, case)
     v0 = vol if initial_volume is None else initial_volume
     speed = max_speed(velocities)
     row: dict[str, float] = {
@@ -96,6 +98,7 @@ def measure(case: Case, views: Views, initial_volume: float | None = None,
         "particles_outside": particles_outside(positions, case),
         "volume": vol,
         "volume_drift": vol / v0 - 1.0 if v0 > 0 else 0.0,
+        "volume_error": volume_error(vol, particles, case),
         "rho_mean": rho_mean,
         "fluid_cells": int(fluid.sum()),
     }

@@ -55,6 +55,11 @@ def potential_energy(positions: np.ndarray, case: Case) -> float:
 # --------------------------------------------------------------------------- grid metrics
 
 
+def rest_volume(particles: int, case: Case) -> float:
+    """N h^3 / particles_per_cell [m^3]: the volume the particles' mass fills at rest density."""
+    return particles * case.cell_size**3 / case.particles_per_cell
+
+
 def mean_density(ratio: np.ndarray, filled: np.ndarray) -> float:
     """rho_bar: the mean rho/rho0 (density_ratio, ghost density included) over the filled cells
     (grid.filled_mask); NaN when no cell is filled (a spray, a film one cell thick)."""
@@ -70,8 +75,18 @@ def volume(particles: int, rho_mean: float, case: Case) -> float:
     1/c of it. With no filled cell (rho_bar NaN) the grid resolves no density,
     and the liquid counts at rest density: V = N h^3 / N_max, its rest volume.
     """
-    rest = particles * case.particle_mass / case.physics.density
+    rest = rest_volume(particles, case)
     return rest / rho_mean if math.isfinite(rho_mean) else rest
+
+
+def volume_error(vol: float, particles: int, case: Case) -> float:
+    """V / V_rest - 1: the measured volume against the rest volume of the same mass (NaN without particles).
+
+    Unlike the drift V(t)/V(0) - 1 it does not inherit the state at t = 0: a liquid seeded
+    packed (dense_blob) starts far below its rest volume and reads ~0 only once it has relaxed.
+    """
+    rest = rest_volume(particles, case)
+    return vol / rest - 1.0 if rest > 0 else float("nan")
 
 
 def divergence(u: np.ndarray, v: np.ndarray, w: np.ndarray, h: float) -> np.ndarray:
