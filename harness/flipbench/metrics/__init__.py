@@ -15,9 +15,9 @@ Units are SI; density is the dimensionless ratio rho/rho0.
 Modules: `grid` (particle-to-grid estimates: masks, counts, rho/rho0, liquid
 fraction, the filled cells), `quantities` (the scalar metrics of a state:
 particles, energies, volume = mass / mean density, divergence, density
-statistics), `dam_break` (depth profile, surge
-front, column height, gauges) and `measurement` (`measure` and the VTK
-fields). Import any of their names from `flipbench.metrics`.
+statistics), `dam_break` (depth profile, surge front, column height, gauges)
+and `measurement` (`measure` and the VTK fields). Import any of their names
+from `flipbench.metrics`.
 """
 
 from .dam_break import (
