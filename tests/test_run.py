@@ -23,7 +23,7 @@ from flipbench.cli import main
 from flipbench.output import read_image_vti, read_pvd
 
 SMALL_ARGS = [a for item in SMALL_DAM for a in ("--set", item)]
-CONTRACT_COLUMNS = ["time", "step", "particles", "particles_outside", "volume", "volume_drift", "fluid_cells", "div_l2", "div_linf", "rho_p50", "rho_p95", "rho_p99", "rho_max", "frac_rho_over_1p1", "kinetic_energy", "potential_energy", "front_x", "front_x_particles", "column_height", "density_correction_steps", "wall_ms_median"]
+CONTRACT_COLUMNS = ["time", "step", "particles", "particles_outside", "volume", "volume_drift", "rho_mean", "fluid_cells", "div_l2", "div_linf", "rho_p50", "rho_p95", "rho_p99", "rho_max", "frac_rho_over_1p1", "kinetic_energy", "potential_energy", "front_x", "front_x_particles", "column_height", "density_correction_steps", "wall_ms_median"]
 SUMMARY_KEYS = ("case_hash", "case_files", "overrides", "solver", "seed", "provenance", "wall_time_s",
                 "final_metrics", "checks", "checks_passed", "status")
 
