@@ -22,7 +22,7 @@ from .solver_api import solver_version
 from .sweep_file import Point
 
 #: Version of the point protocol (what run_point measures); part of the cache key.
-POINT_PROTOCOL = 2  # 2: the metrics gained volume_error (points cached before lack it)
+POINT_PROTOCOL = 2  # 2: volume = mass / mean density, new columns rho_mean and volume_error
 
 
 # --------------------------------------------------------------------------- cache
