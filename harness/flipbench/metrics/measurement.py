@@ -20,6 +20,7 @@ from .grid import (
     CELL_SOLID,
     density_ratio,
     density_ratio_of,
+    filled_mask,
     fluid_mask,
     liquid_fraction,
     solid_mask,
@@ -32,9 +33,11 @@ from .quantities import (
     floor_speed,
     kinetic_energy,
     max_speed,
+    mean_density,
     particles_outside,
     potential_energy,
     volume,
+    volume_error,
 )
 
 
@@ -85,7 +88,9 @@ def measure(case: Case, views: Views, initial_volume: float | None = None,
     fraction = liquid_fraction(positions, case)
     fluid = fluid_mask(positions, case, solid)
     ratio = density_ratio_of(fraction, fluid, solid, case)
-    vol = volume(fraction, case)
+    rho_mean = mean_density(ratio, filled_mask(fluid, solid))
+    particles = int(np.isfinite(positions).all(axis=1).sum())  # the mass the grid sees
+    vol = volume(particles, rho_mean, case)
     v0 = vol if initial_volume is None else initial_volume
     speed = max_speed(velocities)
     row: dict[str, float] = {
@@ -93,6 +98,8 @@ def measure(case: Case, views: Views, initial_volume: float | None = None,
         "particles_outside": particles_outside(positions, case),
         "volume": vol,
         "volume_drift": vol / v0 - 1.0 if v0 > 0 else 0.0,
+        "volume_error": volume_error(vol, particles, case),
+        "rho_mean": rho_mean,
         "fluid_cells": int(fluid.sum()),
     }
     if after_step and _has_faces(views):
