@@ -39,12 +39,20 @@ void for_each_interior_face(const Dims& cells, int a, Visit&& visit) {
 }
 
 // The sort's key of cell c (its bucket in s.sort.bucket_start): the coordinates
-// along s.sort.key_axes, fastest first.
-inline std::size_t sort_key(const State& s, const int c[3]) {
-  const std::array<int, 3>& ax = s.sort.key_axes;
-  const std::size_t n0 = std::size_t(s.cells.extent(ax[0])), n1 = std::size_t(s.cells.extent(ax[1]));
-  return std::size_t(c[ax[0]]) + n0 * (std::size_t(c[ax[1]]) + n1 * std::size_t(c[ax[2]]));
-}
+// along s.sort.key_axes, fastest first. A local SortKey keeps the extents in
+// registers in the sort's per-particle loop (sort.cpp).
+struct SortKey {
+  std::array<int, 3> axes;
+  std::size_t n0, n1;
+  explicit SortKey(const State& s)
+      : axes(s.sort.key_axes), n0(std::size_t(s.cells.extent(axes[0]))), n1(std::size_t(s.cells.extent(axes[1]))) {}
+  // From the coordinates along axes[0], axes[1], axes[2].
+  std::size_t of_key_coordinates(int c0, int c1, int c2) const {
+    return std::size_t(c0) + n0 * (std::size_t(c1) + n1 * std::size_t(c2));
+  }
+  std::size_t operator()(const int c[3]) const { return of_key_coordinates(c[axes[0]], c[axes[1]], c[axes[2]]); }
+};
+inline std::size_t sort_key(const State& s, const int c[3]) { return SortKey(s)(c); }
 // Neighbour bits of the cell's non-solid faces.
 std::uint8_t open_neighbours(const State& s, int i, int j, int k);
 // target -= factor * (q_upper - q_lower) / h on every non-solid face.

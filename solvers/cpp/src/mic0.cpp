@@ -15,28 +15,15 @@ constexpr double kMicSafety = 0.25;  // sigma: fall back to the plain diagonal b
 // one pipeline stage. Uncoupled neighbours point at the zero sentinel (precon,
 // w and z are 0 there); w holds the forward result (A z of the previous
 // application is read by the update of a stage before its sweep overwrites it).
-// apply_cg_update on the raw arrays, as its own loop over one stage's unknowns
-// (vectorised: the arrays are distinct; they stay in L1 for the sweep).
-[[gnu::always_inline]] inline void update_stage(CgUpdate u, const double* __restrict z, const double* __restrict w,
-                                                double* __restrict s, double* __restrict q, double* __restrict x,
-                                                double* __restrict r, std::size_t begin, std::size_t end) {
-  for (std::size_t i = begin; i < end; ++i) {
-    s[i] = z[i] + u.beta * s[i];
-    q[i] = w[i] + u.beta * q[i];
-    x[i] += u.alpha * s[i];
-    r[i] -= u.alpha * q[i];
-  }
-}
-
 // Inlined into precondition_part, so that its target clones (dispatch.hpp)
 // compile the sweeps and the update loop for their CPU.
 template <bool Update>
 [[gnu::always_inline]] inline void forward_sweep_impl(PoissonWorkspace& ws, std::size_t begin, std::size_t end, CgUpdate u) {
   const std::int32_t* nb = ws.neighbours.data();
   const double* precon = ws.precon.data();
-  const double* z = ws.z.data();
-  double *r = ws.r.data(), *w = ws.w.data(), *x = ws.xc.data(), *s = ws.s.data(), *q = ws.q.data();
-  if (Update) update_stage(u, z, w, s, q, x, r, begin, end);
+  if (Update) apply_cg_update(ws, u, begin, end);
+  const double* r = ws.r.data();
+  double* w = ws.w.data();
   for (std::size_t i = begin; i < end; ++i) {
     const std::int32_t* k = nb + 6 * i;
     w[i] = (r[i] + precon[k[0]] * w[k[0]] + precon[k[2]] * w[k[2]] + precon[k[4]] * w[k[4]]) * precon[i];

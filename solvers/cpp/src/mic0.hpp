@@ -25,11 +25,25 @@ struct CgUpdate {
   double alpha = 0.0, beta = 0.0;
 };
 
-inline void apply_cg_update(PoissonWorkspace& ws, const CgUpdate& u, std::size_t i) {
-  ws.s[i] = ws.z[i] + u.beta * ws.s[i];
-  ws.q[i] = ws.w[i] + u.beta * ws.q[i];
-  ws.xc[i] += u.alpha * ws.s[i];
-  ws.r[i] -= u.alpha * ws.q[i];
+// On the unknowns [begin, end), as one loop over the raw arrays (vectorised:
+// the arrays are distinct). The MIC(0) forward sweep runs it over each
+// pipeline stage just before sweeping it (the stage is then in L1); the
+// multigrid and unpreconditioned solves over each thread's share.
+[[gnu::always_inline]] inline void apply_cg_update(PoissonWorkspace& ws, const CgUpdate& u, std::size_t begin,
+                                                   std::size_t end) {
+  const double* __restrict z = ws.z.data();
+  const double* __restrict w = ws.w.data();
+  double* __restrict s = ws.s.data();
+  double* __restrict q = ws.q.data();
+  double* __restrict x = ws.xc.data();
+  double* __restrict r = ws.r.data();
+  const double alpha = u.alpha, beta = u.beta;
+  for (std::size_t i = begin; i < end; ++i) {
+    s[i] = z[i] + beta * s[i];
+    q[i] = w[i] + beta * q[i];
+    x[i] += alpha * s[i];
+    r[i] -= alpha * q[i];
+  }
 }
 
 // Part `t` of the `sweep`-th preconditioner application (counted from 0):

@@ -133,6 +133,13 @@ double deterministic_sum(std::size_t n, int threads, Term term) {
   return total;
 }
 
+// The larger of m and t; NaN once either is NaN, so a broken state is noticed
+// whatever follows it (`!(t <= m) ? t : m` alone would let the next value replace a NaN m).
+inline double max_keeping_nan(double m, double t) {
+  if (m != m) return m;
+  return t <= m ? m : t;
+}
+
 template <typename Term>
 double parallel_max(std::size_t n, int threads, Term term) {
   const std::size_t blocks = (n + kReductionBlock - 1) / kReductionBlock;
@@ -143,15 +150,11 @@ double parallel_max(std::size_t n, int threads, Term term) {
     const std::size_t begin = std::size_t(b) * kReductionBlock;
     const std::size_t end = std::min(n, begin + kReductionBlock);
     double m = 0.0;
-    for (std::size_t i = begin; i < end; ++i) {
-      const double t = term(i);
-      if (!(t <= m)) m = t;  // keeps NaN, so a broken state is noticed
-    }
+    for (std::size_t i = begin; i < end; ++i) m = max_keeping_nan(m, term(i));
     partial[std::size_t(b)] = m;
   }
   double result = 0.0;
-  for (double p : partial)
-    if (!(p <= result)) result = p;
+  for (double p : partial) result = max_keeping_nan(result, p);
   return result;
 }
 

@@ -53,6 +53,29 @@ Range share(std::size_t m, int t, int parts) {
 
 }  // namespace
 
+template <typename T>
+std::size_t capacity_bytes(const std::vector<T>& v) {
+  return v.capacity() * sizeof(T);
+}
+
+std::size_t memory_bytes(const PoissonWorkspace& ws) {
+  std::size_t total = capacity_bytes(ws.open) + capacity_bytes(ws.unknown) + capacity_bytes(ws.cells) +
+                      capacity_bytes(ws.compact) + capacity_bytes(ws.neighbours) + capacity_bytes(ws.part_rows) +
+                      capacity_bytes(ws.row_unknowns) + capacity_bytes(ws.sweep_bounds) +
+                      std::size_t(2 * ws.progress_parts) * sizeof(PoissonWorkspace::Progress);
+  for (const std::vector<double>* v : {&ws.x, &ws.b, &ws.diagonal, &ws.precon, &ws.xc, &ws.bc, &ws.r, &ws.z, &ws.s,
+                                       &ws.q, &ws.w, &ws.partial[0], &ws.partial[1], &ws.partial[2]})
+    total += capacity_bytes(*v);
+  if (ws.multigrid)
+    for (const MultigridLevel& l : ws.multigrid->levels) {
+      total += capacity_bytes(l.type) + capacity_bytes(l.compact) + capacity_bytes(l.cells) +
+               capacity_bytes(l.neighbours) + capacity_bytes(l.colour[0]) + capacity_bytes(l.colour[1]) +
+               capacity_bytes(l.parent);
+      for (const std::vector<double>* v : {&l.diagonal, &l.x, &l.b, &l.residual}) total += capacity_bytes(*v);
+    }
+  return total;
+}
+
 PoissonWorkspace::PoissonWorkspace() = default;
 PoissonWorkspace::~PoissonWorkspace() = default;
 
@@ -170,17 +193,14 @@ FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& se
   // z = M^-1 r, after `update` (nullptr: none) on every unknown.
   auto apply_preconditioner = [&](const CgUpdate* update) {
     if (multigrid) {
-      if (update)
-        for (std::size_t i = own.begin; i < own.end; ++i) apply_cg_update(ws, *update, i);
+      if (update) apply_cg_update(ws, *update, own.begin, own.end);
       barrier.wait();
       ws.multigrid->apply(ws, t, barrier);
     } else if (precondition) {
       precondition_part(ws, t, parts, sweep++, update);
     } else {
-      for (std::size_t i = own.begin; i < own.end; ++i) {
-        if (update) apply_cg_update(ws, *update, i);
-        z[i] = r[i];
-      }
+      if (update) apply_cg_update(ws, *update, own.begin, own.end);
+      std::copy(r + own.begin, r + own.end, z + own.begin);
     }
   };
   // w = A z and the block partials of r.z, w.z, r.r, in one pass over this
@@ -322,10 +342,14 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
       barrier.set_parts(parts);
     }
     const int iterations = cg_iterations(ws, settings, target, result.warm, t, parts, barrier);
-    if (t == 0) result.iterations = iterations;
+    if (t == 0) {
+      result.iterations = iterations;
+      result.threads = parts;
+    }
   }
+  // Keyed on the team that ran, which may be smaller than the one asked for.
   if (m >= kParallelUnknowns)
-    record_cost(tuning, parallel, double(std::chrono::duration_cast<std::chrono::nanoseconds>(
+    record_cost(tuning, result.threads > 1, double(std::chrono::duration_cast<std::chrono::nanoseconds>(
                                           std::chrono::steady_clock::now() - start).count()),
                 result.iterations, m);
   multiply(ws, ws.xc, ws.q, 1);

@@ -82,6 +82,7 @@ struct PoissonWorkspace {
 
 struct SolveResult {
   int iterations = 0;
+  int threads = 1;        // the team the CG ran on (what its tuning recorded)
   bool warm = false;      // started from the guess
   double residual = 0.0;  // ||b - A x|| / ||b||, recomputed from the final x
 };
@@ -89,6 +90,10 @@ struct SolveResult {
 // `guess`: box values of a starting x (nullptr: start from 0), scaled to its
 // best multiple in the A-norm (poisson.cpp load_guess); either way the solve
 // stops at the same ||r|| <= tolerance ||b||.
+// Heap bytes the workspace holds (capacity): box and compact arrays, the
+// sweep pipeline's bounds and progress, the dot partials and the multigrid levels.
+std::size_t memory_bytes(const PoissonWorkspace& ws);
+
 SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings& settings, int threads,
                       const float* guess = nullptr);
 

@@ -69,12 +69,7 @@ MemoryUse memory_use(const State& s) {
     for (const Field<float>& f : dc.displacement) g += bytes(f.data);
     for (const Field<std::uint8_t>& f : dc.window_scratch) g += bytes(f.data);
   }
-  if (s.poisson) {
-    const PoissonWorkspace& w = *s.poisson;
-    g += bytes(w.open) + bytes(w.unknown) + bytes(w.cells) + bytes(w.compact) + bytes(w.neighbours);
-    for (const std::vector<double>* v : {&w.x, &w.b, &w.diagonal, &w.precon, &w.xc, &w.bc, &w.r, &w.z, &w.s, &w.q, &w.w})
-      g += bytes(*v);
-  }
+  if (s.poisson) g += memory_bytes(*s.poisson);  // with the multigrid levels and sweep bounds
   m.grid_bytes = g;
   return m;
 }

@@ -38,10 +38,11 @@ void count_chunk(State& s, int c, int chunks) {
   std::uint32_t* hist = s.sort.histogram.data() + std::size_t(c) * keys;
   std::fill(hist, hist + keys, 0u);
   const float inv_h = s.inv_h;
+  const SortKey key_of(s);
   for (std::size_t q = chunk_begin(p.count, c, chunks); q < chunk_begin(p.count, c + 1, chunks); ++q) {
     const int c0 = sort_cell_coordinate(x0[q], inv_h, n0), c1 = sort_cell_coordinate(x1[q], inv_h, n1),
               c2 = sort_cell_coordinate(x2[q], inv_h, n2);
-    key[q] = std::uint32_t(c0 + n0 * (c1 + n1 * c2));
+    key[q] = std::uint32_t(key_of.of_key_coordinates(c0, c1, c2));
     ++hist[key[q]];
   }
 }

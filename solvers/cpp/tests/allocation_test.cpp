@@ -9,6 +9,8 @@
 #include <cstdlib>
 #include <new>
 
+#include "multigrid.hpp"
+#include "poisson.hpp"
 #include "scene.hpp"
 
 namespace {
@@ -191,4 +193,45 @@ TEST(MemoryUse, CountsTheDensityCorrectionBuffersAndStaysWithin100BytesPerPartic
   EXPECT_LE(corrected_per_particle, 100.0);
 }
 
+}  // namespace flipcore::testing
+
+namespace flipcore::testing {
+namespace {
+
+std::size_t level_lower_bound(const MultigridLevel& l) {
+  return l.type.size() + 4 * (l.compact.size() + l.cells.size() + l.neighbours.size() + l.parent.size()) +
+         8 * (l.diagonal.size() + l.x.size() + l.b.size() + l.residual.size());
+}
+
+// Solver::memory() counts the Poisson workspace's solve-time buffers too: the
+// sweep pipeline's bounds and progress, the dot partials, and with the
+// multigrid preconditioner every level's labels, operators and vectors.
+TEST(MemoryUse, CountsTheMultigridLevelsAndTheSweepBuffers) {
+  Scene scene = make_scene(32, 32, 32, 0.01);
+  scene.config.particles_per_cell = 8;
+  add_box(scene, {0, 0, 0}, {0.2, 0.2, 0.2});
+  Solver mic = scene.solver(2);
+  scene.config.pressure.multigrid = true;
+  Solver mg = scene.solver(2);
+  for (int n = 0; n < 2; ++n) {
+    mic.step();
+    mg.step();
+  }
+  const PoissonWorkspace& w = *mg.state().poisson;
+  ASSERT_TRUE(w.multigrid);
+  ASSERT_GT(w.multigrid->levels.size(), 1u);
+  std::size_t levels = 0;
+  for (const MultigridLevel& l : w.multigrid->levels) levels += level_lower_bound(l);
+  EXPECT_GE(mg.memory().grid_bytes, mic.memory().grid_bytes + levels);
+  const std::size_t solve_time = 4 * w.sweep_bounds.size() + 8 * (w.partial[0].size() + w.partial[1].size() +
+                                                                  w.partial[2].size());
+  ASSERT_GT(solve_time, 0u);
+  std::size_t arrays = w.open.capacity() + w.unknown.capacity() +
+                       4 * (w.cells.capacity() + w.compact.capacity() + w.neighbours.capacity());
+  for (const std::vector<double>* v : {&w.x, &w.b, &w.diagonal, &w.precon, &w.xc, &w.bc, &w.r, &w.z, &w.s, &w.q, &w.w})
+    arrays += 8 * v->capacity();
+  EXPECT_GE(memory_bytes(w), arrays + solve_time);
+}
+
+}  // namespace
 }  // namespace flipcore::testing

@@ -88,7 +88,9 @@ TEST_P(PoissonSolve, ReachesTheToleranceWithTheSameBitsOnOneAndTwoThreads) {
   EXPECT_EQ(r1.iterations, r2.iterations);
   EXPECT_EQ(r1.residual, r2.residual);
   EXPECT_EQ(one.x, two.x);  // bit for bit
-  EXPECT_GT(two.tuning[int(SolveKind::pressure)].cost_ns[1], 0.0);  // it did run on two threads
+  EXPECT_EQ(r1.threads, 1);
+  EXPECT_EQ(r2.threads, 2);  // the team that ran, not the one asked for
+  EXPECT_GT(two.tuning[int(SolveKind::pressure)].cost_ns[1], 0.0);  // and recorded as two
 }
 
 INSTANTIATE_TEST_SUITE_P(Preconditioners, PoissonSolve,
@@ -119,6 +121,7 @@ TEST(PoissonWarmStart, ScalesTheGuessAndMatchesAcrossThreads) {
   EXPECT_LT(r1.iterations, cold.iterations);
   EXPECT_LE(r1.residual, 1e-8);
   EXPECT_EQ(r1.iterations, r2.iterations);
+  EXPECT_EQ(r2.threads, 2);
   EXPECT_EQ(one.x, two.x);
 }
 
@@ -127,10 +130,13 @@ TEST(PoissonWarmStart, ScalesTheGuessAndMatchesAcrossThreads) {
 // solves measured.
 TEST(PoissonTuning, EachSolveKindTunesItsOwnThreadCount) {
   PoissonWorkspace ws;
+  int teams[3] = {0, 0, 0};
   for (int n = 0; n < 3; ++n) {
     fill_system(ws, 2);
-    solve_pcg(ws, SolveKind::pressure, settings(Preconditioner::mic0), 2);
+    teams[n] = solve_pcg(ws, SolveKind::pressure, settings(Preconditioner::mic0), 2).threads;
   }
+  EXPECT_EQ(teams[0], 2);  // the first solve measures the parallel solve
+  EXPECT_EQ(teams[1], 1);  // the second probes one thread
   const PoissonWorkspace::Tuning& pressure = ws.tuning[int(SolveKind::pressure)];
   const PoissonWorkspace::Tuning& density = ws.tuning[int(SolveKind::density)];
   EXPECT_EQ(pressure.solves, 3);
@@ -138,7 +144,7 @@ TEST(PoissonTuning, EachSolveKindTunesItsOwnThreadCount) {
   EXPECT_GT(pressure.cost_ns[1], 0.0);
   EXPECT_EQ(density.solves, 0);
   fill_system(ws, 2);
-  solve_pcg(ws, SolveKind::density, settings(Preconditioner::mic0), 2);
+  EXPECT_EQ(solve_pcg(ws, SolveKind::density, settings(Preconditioner::mic0), 2).threads, 2);
   EXPECT_EQ(density.solves, 1);
   EXPECT_GT(density.cost_ns[1], 0.0);  // its first solve ran on two threads
   EXPECT_EQ(density.cost_ns[0], 0.0);
@@ -214,6 +220,7 @@ TEST(Multigrid, ReachesTheToleranceWithTheSameBitsOnOneAndTwoThreads) {
     EXPECT_EQ(r1.iterations, r2.iterations);
     EXPECT_EQ(r1.residual, r2.residual);
     EXPECT_EQ(one.x, two.x);
+    EXPECT_EQ(r2.threads, 2);
     EXPECT_GT(two.tuning[int(SolveKind::pressure)].cost_ns[1], 0.0);
   }
 }
