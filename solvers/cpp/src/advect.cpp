@@ -13,9 +13,11 @@ namespace {
 
 constexpr int kObstaclePasses = 3;  // enough for touching boxes (docs/method.md)
 
-// The grid velocity at the first `count` points of a batch.
-void sample_grid_velocity(const State& s, const float (&x)[3][kBatch], int count, float (&out)[3][kBatch]) {
-  sample_faces(s.velocity, s.inv_h, s.cells, x, count, out);
+// The grid velocity at the first `count` points of a batch. Inlined into
+// advect_batch, so that its AVX2 clone (dispatch.hpp) compiles the sampling too.
+[[gnu::always_inline]] inline void sample_grid_velocity(const State& s, const float (&x)[3][kBatch], int count,
+                                                        float (&out)[3][kBatch]) {
+  sample_faces(s.velocity, s.inv_h, s.cells, x, out);
   if (!has_no_slip_walls(s.config)) return;
   for (int q = 0; q < count; ++q) {  // no-slip domain walls (walls.hpp)
     const float xq[3] = {x[0][q], x[1][q], x[2][q]};

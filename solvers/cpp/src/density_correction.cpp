@@ -105,7 +105,7 @@ FLIPBENCH_KERNEL void displace_batch(State& s, const std::vector<std::uint32_t>*
   Particles& p = s.particles;
   alignas(32) float x[3][kBatch], dx[3][kBatch];
   load_listed_batch(p, only, first, lanes, x);
-  sample_faces(s.dc->displacement, s.inv_h, s.cells, x, lanes, dx);
+  sample_faces(s.dc->displacement, s.inv_h, s.cells, x, dx);
   for (int l = 0; l < lanes; ++l) {
     const std::size_t n = first + std::size_t(l);
     const std::size_t q = only ? (*only)[n] : n;

@@ -120,19 +120,47 @@ inline void corner_batch(const Dims& d, const StencilBatch& s, int a, CornerBatc
   corner_batch(d, s.along(a, 0), s.along(a, 1), s.along(a, 2), c);
 }
 
-// Trilinear samples (gather) of the three face components g at the first
-// `count` points of a batch: out[a][q] equals the one-particle
-// gather(g[a], corners(make_stencil(x_q))) bit for bit.
-inline void sample_faces(const FaceFields& g, float inv_h, const Dims& cells, const float (&x)[3][kBatch], int count,
-                         float (&out)[3][kBatch]) {
+// The trilinear samples of u at every lane of a corner batch: the eight node
+// values of each lane are loaded first (scalar loads, lane by lane), then the
+// nested lerps run across the lanes (vector lanes: one lerp for the whole
+// batch instead of one per particle), in the order of interpolate(), so
+// out[q] equals gather(u, c.at(q)) bit for bit.
+[[gnu::always_inline]] inline void gather_batch(const float* u, const CornerBatch& c, float* out) {
+  alignas(32) float v[8][kBatch];
+  for (int q = 0; q < kBatch; ++q) {
+    const float* p = u + c.base[q];
+    const std::ptrdiff_t dx = c.dx[q], dy = c.dy[q], dz = c.dz[q];
+    v[0][q] = p[0];
+    v[1][q] = p[dx];
+    v[2][q] = p[dy];
+    v[3][q] = p[dx + dy];
+    v[4][q] = p[dz];
+    v[5][q] = p[dx + dz];
+    v[6][q] = p[dy + dz];
+    v[7][q] = p[dx + dy + dz];
+  }
+  for (int q = 0; q < kBatch; ++q) {
+    const float c00 = lerp(v[0][q], v[1][q], c.fx[q]), c10 = lerp(v[2][q], v[3][q], c.fx[q]);
+    const float c01 = lerp(v[4][q], v[5][q], c.fx[q]), c11 = lerp(v[6][q], v[7][q], c.fx[q]);
+    out[q] = lerp(lerp(c00, c10, c.fy[q]), lerp(c01, c11, c.fy[q]), c.fz[q]);
+  }
+}
+
+// Trilinear samples of the three face components g at the kBatch points of a
+// batch (a caller's unused tail lanes repeat one of its points, as load_batch
+// fills them; every index is clamped to the grid anyway): out[a][q] equals the
+// one-particle gather(g[a], corners(make_stencil(x_q))) bit for bit. Always
+// inlined: its callers are FLIPBENCH_KERNELs, and GCC left it out of line,
+// where it ran the plain x86-64 (SSE2) code in the AVX2 clones too.
+[[gnu::always_inline]] inline void sample_faces(const FaceFields& g, float inv_h, const Dims& cells,
+                                                const float (&x)[3][kBatch], float (&out)[3][kBatch]) {
   StencilBatch st;
   make_stencil_batch(x, inv_h, cells, st);
   #pragma GCC unroll 3  // the component selects its stencil axes: resolve it at compile time
   for (int a = 0; a < 3; ++a) {
     CornerBatch c;
     corner_batch(g[a].dims, st, a, c);
-    const float* u = g[a].data.data();
-    for (int q = 0; q < count; ++q) out[a][q] = gather(u, c.at(q));
+    gather_batch(g[a].data.data(), c, out[a]);
   }
 }
 
