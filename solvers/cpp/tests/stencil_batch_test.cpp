@@ -115,5 +115,42 @@ TEST(StencilBatch, PartialBatchFillsTheTailWithTheFirstParticle) {
   for (int q = 3; q < kBatch; ++q) EXPECT_EQ(x[2][q], 8.0f);
 }
 
+// sample_faces (lane-parallel lerps) gives every point the one-particle
+// gather of each face component bit for bit, at the points of
+// sample_coordinates (walls, far outside, NaN).
+TEST(StencilBatch, SampleFacesEqualsTheOneParticleGather) {
+  const Dims cells{7, 5, 6};
+  const float h = 0.1f, inv_h = 1.0f / h;
+  FaceFields g;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> value(-2.0f, 2.0f);
+  for (int a = 0; a < 3; ++a) {
+    g[a].dims = face_dims(cells, a);
+    g[a].data.resize(g[a].dims.size());
+    for (float& v : g[a].data) v = value(rng);
+  }
+  const std::vector<float> xs = sample_coordinates(7, h);
+  std::vector<float> ys = xs, zs = xs;
+  std::shuffle(ys.begin(), ys.end(), rng);
+  std::shuffle(zs.begin(), zs.end(), rng);
+  int compared = 0;
+  for (std::size_t begin = 0; begin < xs.size(); begin += kBatch) {
+    const float* const axis[3] = {xs.data(), ys.data(), zs.data()};
+    float x[3][kBatch], out[3][kBatch];
+    load_batch(axis, begin, kBatch, x);
+    sample_faces(g, inv_h, cells, x, out);
+    for (int q = 0; q < kBatch; ++q) {
+      const float point[3] = {x[0][q], x[1][q], x[2][q]};
+      const Stencil one = make_stencil(point, inv_h, cells);
+      for (int a = 0; a < 3; ++a) {
+        const Corners c = corners(g[a].dims, one.along(a, 0), one.along(a, 1), one.along(a, 2));
+        EXPECT_EQ(out[a][q], gather(g[a].data.data(), c)) << "point " << begin + q << " component " << a;
+        ++compared;
+      }
+    }
+  }
+  EXPECT_GT(compared, 1000);
+}
+
 }  // namespace
 }  // namespace flipcore
