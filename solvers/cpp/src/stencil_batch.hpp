@@ -178,15 +178,6 @@ inline void load_batch(const float* const axis[3], std::size_t begin, int count,
   }
 }
 
-// One array's values of particles [begin, begin + count), tail as load_batch.
-inline void load_batch_values(const float* from, std::size_t begin, int count, float (&v)[kBatch]) {
-  if (count == kBatch) {
-    std::memcpy(v, from + begin, sizeof v);
-  } else {
-    for (int q = 0; q < kBatch; ++q) v[q] = from[begin + std::size_t(q < count ? q : 0)];
-  }
-}
-
 // Calls body(begin, count) for consecutive batches covering [begin, end).
 template <typename Body>
 inline void for_each_batch(std::size_t begin, std::size_t end, Body&& body) {

@@ -38,43 +38,23 @@ inline void accumulate(FaceAccumulator* slot, WeightPair add) {
   std::memcpy(slot, &sum, sizeof sum);
 }
 
-// The eight nodes' weights w_n and w_n v of every lane of a corner batch
-// (corner order, x fastest), computed across the lanes (vector lanes) as
-// float64 products w_n = wx * (wy * wz), then w_n v.
-struct NodeWeightBatch {
-  alignas(32) double w[8][kBatch];
-  alignas(32) double wv[8][kBatch];
-};
-
-[[gnu::always_inline]] inline void node_weight_batch(const CornerBatch& c, const float* v, NodeWeightBatch& out) {
-  alignas(32) double wx[2][kBatch], wyz[4][kBatch];
-  for (int q = 0; q < kBatch; ++q) {
-    wx[0][q] = 1.0 - double(c.fx[q]);
-    wx[1][q] = c.fx[q];
-    const double wy0 = 1.0 - double(c.fy[q]), wy1 = c.fy[q], wz0 = 1.0 - double(c.fz[q]), wz1 = c.fz[q];
-    wyz[0][q] = wy0 * wz0;
-    wyz[1][q] = wy1 * wz0;
-    wyz[2][q] = wy0 * wz1;
-    wyz[3][q] = wy1 * wz1;
-  }
-  #pragma GCC unroll 8
-  for (int n = 0; n < 8; ++n)
-    for (int q = 0; q < kBatch; ++q) {
-      out.w[n][q] = wx[n & 1][q] * wyz[n >> 1][q];
-      out.wv[n][q] = out.w[n][q] * double(v[q]);
+// Adds w_n * {1, v} to the eight nodes of `c`, in corner order (x fastest); the
+// weights are the float64 products of corner_weights, so sums are unchanged.
+inline void scatter_value(FaceAccumulator* node, const Corners& c, double v) {
+  const WeightPair value = {1.0, v};
+  const double wx0 = 1.0 - double(c.fx), wx1 = c.fx;
+  const double wy[2] = {1.0 - double(c.fy), double(c.fy)}, wz[2] = {1.0 - double(c.fz), double(c.fz)};
+  for (int z = 0; z < 2; ++z)
+    for (int y = 0; y < 2; ++y) {
+      const double wyz = wy[y] * wz[z];
+      FaceAccumulator* row = node + (y ? c.dy : 0) + (z ? c.dz : 0);
+      accumulate(row, (wx0 * wyz) * value);
+      accumulate(row + c.dx, (wx1 * wyz) * value);
     }
 }
 
-// Adds {w_n, w_n v} of lane q to its node n.
-[[gnu::always_inline]] inline void add_node(FaceAccumulator* node, const NodeWeightBatch& nw, int n, int q) {
-  const WeightPair add = {nw.w[n][q], nw.wv[n][q]};
-  accumulate(node, add);
-}
-
 // PIC/FLIP: the particles [begin, begin + count) of one tile range, their
-// stencils and node weights computed as a batch; each accumulator receives
-// them in particle order, each particle's nodes in corner order (the order,
-// and the products, of the one-particle scatter before the batches).
+// stencils computed as a batch; each accumulator receives them in order.
 FLIPBENCH_KERNEL void scatter_batch(State& s, std::size_t begin, int count) {
   const Particles& p = s.particles;
   const float* const axis[3] = {p.pos(0), p.pos(1), p.pos(2)};
@@ -86,23 +66,11 @@ FLIPBENCH_KERNEL void scatter_batch(State& s, std::size_t begin, int count) {
   for (int a = 0; a < 3; ++a) {
     CornerBatch c;
     corner_batch(s.velocity[a].dims, st, a, c);
-    alignas(32) float v[kBatch];
-    load_batch_values(p.vel(a), begin, count, v);
-    NodeWeightBatch nw;
-    node_weight_batch(c, v, nw);
     FaceAccumulator* acc = s.accumulator[a].data();
+    const float* v = p.vel(a) + begin;
     for (int q = 0; q < count; ++q) {
-      FaceAccumulator* n0 = acc + c.base[q];
-      const std::ptrdiff_t dx = c.dx[q], dy = c.dy[q], dz = c.dz[q];
-      FaceAccumulator *n2 = n0 + dy, *n4 = n0 + dz, *n6 = n2 + dz;
-      add_node(n0, nw, 0, q);
-      add_node(n0 + dx, nw, 1, q);
-      add_node(n2, nw, 2, q);
-      add_node(n2 + dx, nw, 3, q);
-      add_node(n4, nw, 4, q);
-      add_node(n4 + dx, nw, 5, q);
-      add_node(n6, nw, 6, q);
-      add_node(n6 + dx, nw, 7, q);
+      const Corners corner = c.at(q);
+      scatter_value(acc + corner.base, corner, v[q]);
     }
   }
 }
