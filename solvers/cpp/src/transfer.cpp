@@ -165,32 +165,27 @@ void pair_flip_grid_in_team(State& s, float r, StageTeam& team) {
   team.wait();
 }
 
-// {I(u), I(blend)} at every lane of a corner batch, into out[2 q] and
-// out[2 q + 1]: each lane's eight node pairs are loaded first (one 8-byte load
-// and store per node), then the nested lerps, in the order of interpolate(),
-// run across the 2 kBatch values (vector lanes), so every value equals the
-// one-particle interpolation bit for bit.
-[[gnu::always_inline]] inline void interpolate_pair_batch(const float* pairs, const CornerBatch& c,
-                                                          float (&out)[2 * kBatch]) {
-  alignas(32) float v[8][2 * kBatch];
-  for (int q = 0; q < kBatch; ++q) {
-    const float* p = pairs + 2 * std::size_t(c.base[q]);
-    const std::ptrdiff_t dx = 2 * std::ptrdiff_t(c.dx[q]), dy = 2 * std::ptrdiff_t(c.dy[q]),
-                         dz = 2 * std::ptrdiff_t(c.dz[q]);
-    const std::ptrdiff_t offset[8] = {0, dx, dy, dx + dy, dz, dx + dz, dy + dz, dx + dy + dz};
-    for (int n = 0; n < 8; ++n) std::memcpy(&v[n][2 * q], p + offset[n], 2 * sizeof(float));
-  }
-  alignas(32) float fx[2 * kBatch], fy[2 * kBatch], fz[2 * kBatch];
-  for (int i = 0; i < 2 * kBatch; ++i) {
-    fx[i] = c.fx[i / 2];
-    fy[i] = c.fy[i / 2];
-    fz[i] = c.fz[i / 2];
-  }
-  for (int i = 0; i < 2 * kBatch; ++i) {
-    const float c00 = lerp(v[0][i], v[1][i], fx[i]), c10 = lerp(v[2][i], v[3][i], fx[i]);
-    const float c01 = lerp(v[4][i], v[5][i], fx[i]), c11 = lerp(v[6][i], v[7][i], fx[i]);
-    out[i] = lerp(lerp(c00, c10, fy[i]), lerp(c01, c11, fy[i]), fz[i]);
-  }
+// Two floats per lane pair (GCC/Clang vector extension; SSE on x86-64): the
+// same float operations as the scalar interpolation, on both values at once.
+using FloatPair = float __attribute__((vector_size(8)));
+
+inline FloatPair load_pair(const float* pairs, std::size_t node) {
+  FloatPair v;
+  std::memcpy(&v, pairs + 2 * node, sizeof v);
+  return v;
+}
+
+inline FloatPair lerp_pair(FloatPair a, FloatPair b, float f) { return a + f * (b - a); }
+
+// {I(u), I(blend)} at one sample, nested lerps in the order of interpolate().
+inline FloatPair interpolate_pair(const float* pairs, const Corners& c) {
+  const std::size_t b = c.base;
+  const FloatPair c00 = lerp_pair(load_pair(pairs, b), load_pair(pairs, b + c.dx), c.fx);
+  const FloatPair c10 = lerp_pair(load_pair(pairs, b + c.dy), load_pair(pairs, b + c.dx + c.dy), c.fx);
+  const FloatPair c01 = lerp_pair(load_pair(pairs, b + c.dz), load_pair(pairs, b + c.dx + c.dz), c.fx);
+  const FloatPair c11 =
+      lerp_pair(load_pair(pairs, b + c.dy + c.dz), load_pair(pairs, b + c.dx + c.dy + c.dz), c.fx);
+  return lerp_pair(lerp_pair(c00, c10, c.fy), lerp_pair(c01, c11, c.fy), c.fz);
 }
 
 // FLIP G2P of the particles [begin, begin + count).
@@ -215,12 +210,12 @@ FLIPBENCH_KERNEL void g2p_flip_batch(State& s, float* sampled, float r, bool wal
   for (int a = 0; a < 3; ++a) {
     CornerBatch c;
     corner_batch(s.velocity[a].dims, st, a, c);
-    alignas(32) float both[2 * kBatch];
-    interpolate_pair_batch(s.flip_pairs[a].data(), c, both);
+    const float* pairs = s.flip_pairs[a].data();
     float* v = p.vel(a) + begin;
     for (int q = 0; q < count; ++q) {
-      if (sampled) sampled[a * p.count + begin + std::size_t(q)] = both[2 * q] * w[q][a];
-      v[q] = r * v[q] + both[2 * q + 1] * w[q][a];
+      const FloatPair both = interpolate_pair(pairs, c.at(q)) * w[q][a];
+      if (sampled) sampled[a * p.count + begin + std::size_t(q)] = both[0];
+      v[q] = r * v[q] + both[1];
     }
   }
 }
