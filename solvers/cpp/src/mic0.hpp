@@ -29,21 +29,21 @@ struct CgUpdate {
 // the arrays are distinct). The MIC(0) forward sweep runs it over each
 // pipeline stage just before sweeping it (the stage is then in L1); the
 // multigrid and unpreconditioned solves over each thread's share.
+[[gnu::always_inline]] inline void apply_cg_update(const CgUpdate& u, const double* __restrict z,
+                                                   const double* __restrict w, double* __restrict s,
+                                                   double* __restrict q, double* __restrict x, double* __restrict r,
+                                                   std::size_t begin, std::size_t end) {
+  for (std::size_t i = begin; i < end; ++i) {
+    s[i] = z[i] + u.beta * s[i];
+    q[i] = w[i] + u.beta * q[i];
+    x[i] += u.alpha * s[i];
+    r[i] -= u.alpha * q[i];
+  }
+}
+
 [[gnu::always_inline]] inline void apply_cg_update(PoissonWorkspace& ws, const CgUpdate& u, std::size_t begin,
                                                    std::size_t end) {
-  const double* __restrict z = ws.z.data();
-  const double* __restrict w = ws.w.data();
-  double* __restrict s = ws.s.data();
-  double* __restrict q = ws.q.data();
-  double* __restrict x = ws.xc.data();
-  double* __restrict r = ws.r.data();
-  const double alpha = u.alpha, beta = u.beta;
-  for (std::size_t i = begin; i < end; ++i) {
-    s[i] = z[i] + beta * s[i];
-    q[i] = w[i] + beta * q[i];
-    x[i] += alpha * s[i];
-    r[i] -= alpha * q[i];
-  }
+  apply_cg_update(u, ws.z.data(), ws.w.data(), ws.s.data(), ws.q.data(), ws.xc.data(), ws.r.data(), begin, end);
 }
 
 // Part `t` of the `sweep`-th preconditioner application (counted from 0):
