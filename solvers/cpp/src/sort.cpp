@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "dispatch.hpp"
 #include "flipcore/stages.hpp"
 #include "internal.hpp"
 #include "parallel.hpp"
@@ -122,6 +123,25 @@ void gather_particles(Particles& p, const std::uint32_t* source, float* scratch,
   gather(p.id.data(), key_scratch);
 }
 
+// A tile grown by kSlabSlack cells: sort coordinates [lo, hi) on the slab
+// axis, [row_lo, row_hi) on the band axis.
+struct CellWindow {
+  float inv_h;
+  int extent, rows, lo, hi, row_lo, row_hi;
+};
+
+// Whether the sort cells of particles [begin, end) all lie in the window: an
+// integer or over the range, which GCC vectorises (the AVX2 clone 8 lanes).
+FLIPBENCH_KERNEL bool all_inside(const float* x, const float* y, std::size_t begin, std::size_t end,
+                                 const CellWindow w) {
+  int outside = 0;
+  for (std::size_t q = begin; q < end; ++q) {
+    const int c = sort_cell_coordinate(x[q], w.inv_h, w.extent), r = sort_cell_coordinate(y[q], w.inv_h, w.rows);
+    outside |= int(c < w.lo) | int(c >= w.hi) | int(r < w.row_lo) | int(r >= w.row_hi);
+  }
+  return outside == 0;
+}
+
 }  // namespace
 
 // Whether every particle still lies within kSlabSlack cells of the tile
@@ -143,13 +163,11 @@ bool particles_stay_in_sorted_slabs(const State& s) {
     const int first = slab * t, last = std::min(extent, first + t);
     const int first_row = bands > 1 ? band * t : 0;
     const int last_row = bands > 1 ? std::min(rows, first_row + t) : rows;
+    const CellWindow window{s.inv_h, extent, rows, first - kSlabSlack, last + kSlabSlack,
+                            first_row - kSlabSlack, last_row + kSlabSlack};
     bool inside = true;
     for_each_tile_range(s, slab, band, bands, [&](std::size_t begin, std::size_t end) {
-      for (std::size_t q = begin; q < end; ++q) {
-        const int c = sort_cell_coordinate(x[q], s.inv_h, extent), r = sort_cell_coordinate(y[q], s.inv_h, rows);
-        inside &= c >= first - kSlabSlack && c < last + kSlabSlack;
-        inside &= r >= first_row - kSlabSlack && r < last_row + kSlabSlack;
-      }
+      inside = inside && all_inside(x, y, begin, end, window);
     });
     holds = holds && inside;
   }
