@@ -108,10 +108,22 @@ void parallel_planes(int planes, std::size_t plane_items, int threads, Body body
 
 // Per-block partial results of the reductions below, kept per calling thread
 // so that a step does not allocate once it has seen its largest reduction.
-inline std::vector<double>& reduction_scratch(std::size_t blocks) {
+inline std::vector<double>& reduction_partials() {
   thread_local std::vector<double> partial;
+  return partial;
+}
+
+inline std::vector<double>& reduction_scratch(std::size_t blocks) {
+  std::vector<double>& partial = reduction_partials();
   partial.assign(blocks, 0.0);
   return partial;
+}
+
+// Room on the calling thread for reductions of up to `items` items (8 B per
+// block of 4096), so that no reduction inside a step allocates when it is the
+// largest one so far (tests/allocation_test.cpp).
+inline void reserve_reduction_scratch(std::size_t items) {
+  reduction_partials().reserve(items / kReductionBlock + 1);
 }
 
 // Sum of term(i) over [0, n), bit-identical for any thread count.

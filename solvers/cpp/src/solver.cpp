@@ -1,5 +1,6 @@
 #include "flipcore/solver.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -74,10 +75,13 @@ MemoryUse memory_use(const State& s) {
   return m;
 }
 
-StepSize choose_time_step(const State& s, double target_time) {
+namespace {
+
+// The step for particles whose largest speed is `max_speed`.
+StepSize step_size(const State& s, double target_time, double max_speed) {
   const Config& c = s.config;
   StepSize out;
-  out.max_speed = max_particle_speed(s);
+  out.max_speed = max_speed;
   if (!std::isfinite(out.max_speed))
     throw UnstableStep("a particle velocity is not finite at t = " + seconds(s.time) +
                        " s: the simulation is unstable");
@@ -95,6 +99,12 @@ StepSize choose_time_step(const State& s, double target_time) {
     out.land_on = land_on;
   }
   return out;
+}
+
+}  // namespace
+
+StepSize choose_time_step(const State& s, double target_time) {
+  return step_size(s, target_time, max_particle_speed(s));
 }
 
 Solver::Solver(const Config& config, const float* positions, const float* velocities, std::size_t count,
@@ -125,16 +135,21 @@ void Solver::timed(Stage stage, StageFunction run) {
 // The step of docs/method.md, stage by stage; a stage whose effect is off is skipped.
 const StepStats& Solver::step_towards(double target_time) {
   State& s = state_;
-  const StepSize size = choose_time_step(s, target_time);
   const auto start = Clock::now();
   s.stats = StepStats{};
   s.stats.step = s.step + 1;
+  // Every reduction of a step is over particles, cells or faces (of one component).
+  reserve_reduction_scratch(std::max(s.particles.count, face_dims(s.cells, 0).size() + face_dims(s.cells, 1).size() +
+                                                            face_dims(s.cells, 2).size()));
+  timed(Stage::density_estimate, density_estimate_stage);  // 1. rho/rho0, N_i, cell types
+  // The step size from the largest particle speed, which the sort inside
+  // density_estimate measured (no region of its own; the stage does not use dt).
+  const StepSize size = step_size(s, target_time, s.sort.max_speed);
   s.stats.dt = size.dt;
   s.stats.cfl_dt = size.cfl_dt;
   s.stats.max_speed = size.max_speed;
   s.dt = size.dt;
 
-  timed(Stage::density_estimate, density_estimate_stage);  // 1. rho/rho0, N_i, cell types
   if (stage_enabled(Stage::density_correction))
     timed(Stage::density_correction, correct_density);      // 2. threshold, density solve, moves
   timed(Stage::p2g, particles_to_grid);                     // 3. particles -> faces

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 #include "dispatch.hpp"
 #include "flipcore/stages.hpp"
@@ -46,6 +47,37 @@ void count_chunk(State& s, int c, int chunks) {
     key[q] = std::uint32_t(key_of.of_key_coordinates(c0, c1, c2));
     ++hist[key[q]];
   }
+}
+
+// The largest squared speed of chunk c's particles (NaN if any is), in a
+// vectorised loop of its own after the chunk's keys (the velocities are then in
+// L2). The time step needs max |v| each step; measured here, inside the sort's
+// region, it costs no parallel region of its own.
+FLIPBENCH_KERNEL double chunk_max_speed2(const Particles& p, int c, int chunks) {
+  const float *vx = p.vel(0), *vy = p.vel(1), *vz = p.vel(2);
+  constexpr int kLanes = 8;  // independent maxima, so the loop is one vector max per lane group
+  alignas(32) double lane[kLanes] = {};
+  alignas(32) int not_a_number[kLanes] = {};
+  const std::size_t begin = chunk_begin(p.count, c, chunks), end = chunk_begin(p.count, c + 1, chunks);
+  std::size_t q = begin;
+  for (; q + kLanes <= end; q += kLanes)
+    for (int l = 0; l < kLanes; ++l) {
+      const double x = vx[q + l], y = vy[q + l], z = vz[q + l], s2 = x * x + y * y + z * z;
+      lane[l] = s2 > lane[l] ? s2 : lane[l];
+      not_a_number[l] |= int(s2 != s2);
+    }
+  double m = 0.0;
+  bool nan = false;
+  for (; q < end; ++q) {
+    const double x = vx[q], y = vy[q], z = vz[q], s2 = x * x + y * y + z * z;
+    m = s2 > m ? s2 : m;
+    nan = nan || s2 != s2;
+  }
+  for (int l = 0; l < kLanes; ++l) {
+    m = lane[l] > m ? lane[l] : m;
+    nan = nan || not_a_number[l];
+  }
+  return nan ? std::numeric_limits<double>::quiet_NaN() : m;
 }
 
 // Keys [b K / blocks, (b + 1) K / blocks) of the prefix sum's block b.
@@ -187,12 +219,16 @@ void sort_particles_by_cell(State& s) {
   sort.scratch.resize(n);
   sort.histogram.resize(keys * std::size_t(chunks));
   std::array<std::uint32_t, kPrefixBlocks> block_total{};
+  std::array<double, kChunks> chunk_speed2{};
   const bool parallel = s.threads > 1 && n >= kMinParallelItems;
   StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (parallel)
   {
 #pragma omp for schedule(dynamic, 1) nowait
-    for (int c = 0; c < chunks; ++c) count_chunk(s, c, chunks);
+    for (int c = 0; c < chunks; ++c) {
+      count_chunk(s, c, chunks);
+      chunk_speed2[std::size_t(c)] = chunk_max_speed2(p, c, chunks);
+    }
     team.wait();
 #pragma omp for schedule(static) nowait
     for (std::size_t b = 0; b < kPrefixBlocks; ++b) block_total[b] = key_block_total(sort, keys, b, chunks);
@@ -211,6 +247,11 @@ void sort_particles_by_cell(State& s) {
     gather_particles(p, sort.source.data(), sort.scratch.data(), sort.key.data(), team);
   }
   sort.bucket_start[keys] = std::uint32_t(n);
+  // sqrt is monotone: the root of the largest square is the largest speed, bit
+  // for bit (max_particle_speed, solver.cpp, takes the roots first).
+  double speed2 = 0.0;
+  for (int c = 0; c < chunks; ++c) speed2 = max_keeping_nan(speed2, chunk_speed2[std::size_t(c)]);
+  sort.max_speed = std::sqrt(speed2);
   s.grid_velocity_at_particle_valid = false;  // rows moved
   sort.valid = true;
 }

@@ -38,6 +38,7 @@ struct CellSort {
   std::vector<std::uint32_t> bucket_start;  // per key, plus one end entry
   std::vector<std::uint32_t> histogram;     // chunks x keys
   std::vector<float> scratch;               // N floats for permuting blocks
+  double max_speed = 0.0;  // the largest particle speed when last sorted [m/s] (NaN if any is)
 };
 
 struct PoissonWorkspace;  // poisson.hpp
