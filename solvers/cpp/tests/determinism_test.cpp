@@ -1,5 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
+
+#include "parallel.hpp"
 #include "scene.hpp"
 
 namespace flipcore {
@@ -50,6 +54,34 @@ TEST(Determinism, ThreadCountIrrelevantAboveTheParallelThreshold) {
   const std::vector<float> one = run(s, 1, 3);
   EXPECT_EQ(one, run(s, 2, 3));
   EXPECT_EQ(one, run(s, 3, 3));
+}
+
+// A NaN is kept wherever it lies in a block (it used to be replaced by the
+// next value), on one thread and on two.
+TEST(ParallelMax, KeepsANaNAnywhere) {
+  const std::size_t n = 10000;
+  for (const std::size_t at : {std::size_t(0), std::size_t(1), std::size_t(4095), std::size_t(4096), n - 1})
+    for (const int threads : {1, 2}) {
+      const double m = parallel_max(n, threads, [&](std::size_t i) {
+        return i == at ? std::numeric_limits<double>::quiet_NaN() : double(i % 97);
+      });
+      EXPECT_TRUE(std::isnan(m)) << "NaN at " << at << ", " << threads << " threads";
+    }
+  EXPECT_EQ(parallel_max(n, 2, [](std::size_t i) { return double(i % 97); }), 96.0);
+}
+
+// The step measures the largest particle speed inside the sort; a NaN velocity
+// at the first, a middle or the last particle stops the step.
+TEST(Determinism, ANaNVelocityAnywhereStopsTheStep) {
+  const testing::Scene s = busy_scene();
+  for (const int where : {0, 1, 2}) {
+    Solver solver = s.solver(2);
+    solver.step();
+    State& st = solver.mutable_state();
+    const std::size_t n = st.particles.count, q = where == 0 ? 0 : where == 1 ? n / 2 + 3 : n - 1;
+    st.particles.vel(1)[q] = std::numeric_limits<float>::quiet_NaN();
+    EXPECT_THROW(solver.step(), UnstableStep) << "particle " << q;
+  }
 }
 
 }  // namespace
