@@ -65,6 +65,7 @@ class ReportBuild:
 
     def build(self) -> int:
         started = time.perf_counter()
+        self._remove_stale_errors()
         self._introduction()
         for title, section in (("Density-correction threshold (thesis Table 4)", self.threshold_section),
                                ("Where a step's time goes", self.stages_section),
@@ -81,6 +82,12 @@ class ReportBuild:
         self.log(f"report: wrote {self.out / 'report.md'} and {self.out / 'index.html'} "
                  f"in {self.timings['total']:.0f} s")
         return EXIT_BROKEN if self.failed else EXIT_OK
+
+    def _remove_stale_errors(self) -> None:
+        """Delete the error-N.txt of an earlier build in this folder: each one left beside a report
+        that no longer fails would read as a failure of this one."""
+        for stale in self.out.glob("error-*.txt"):
+            stale.unlink()
 
     def _run_section(self, title: str, section: Callable[[], None]) -> None:
         run_section(self.report, self.out, title, section, self.failed, self.timings, self.log)
@@ -325,7 +332,7 @@ def _shown_point_columns(rows: list[dict], points: list[Point]) -> list[dict]:
     axes = list(dict.fromkeys(axis for p in points for axis, _ in p.labels))
     keep = ["study", "solver", *axes, "particles", "steps", "wall_s_per_sim_s", "ms_per_step_median"]
     errors = list(dict.fromkeys(k for row in rows for k in row if k.startswith("err_")))
-    keep += errors + ["volume_drift_abs_max", "dc_share", "error"]
+    keep += errors + ["volume_drift_abs_max", "volume_error_abs_max", "dc_share", "error"]
     return [{k: row.get(k) for k in keep} for row in rows]
 
 
