@@ -13,10 +13,11 @@ uses are public so that validation and reports can reuse a single definition.
 Units are SI; density is the dimensionless ratio rho/rho0.
 
 Modules: `grid` (particle-to-grid estimates: masks, counts, rho/rho0, liquid
-fraction), `quantities` (the scalar metrics of a state: particles, energies,
-volume, divergence, density statistics), `dam_break` (depth profile, surge
-front, column height, gauges) and `measurement` (`measure` and the VTK
-fields). Import any of their names from `flipbench.metrics`.
+fraction, the filled cells), `quantities` (the scalar metrics of a state:
+particles, energies, volume = mass / mean density, divergence, density
+statistics), `dam_break` (depth profile, surge front, column height, gauges)
+and `measurement` (`measure` and the VTK fields). Import any of their names
+from `flipbench.metrics`.
 """
 
 from .dam_break import (
@@ -35,6 +36,7 @@ from .grid import (
     CELL_FLUID,
     CELL_SOLID,
     density_ratio,
+    filled_mask,
     fluid_mask,
     ghost_density,
     ghost_weight,
@@ -55,6 +57,7 @@ from .quantities import (
     floor_speed,
     kinetic_energy,
     max_speed,
+    mean_density,
     particles_outside,
     potential_energy,
     volume,
@@ -64,8 +67,8 @@ __all__ = [
     "CELL_AIR", "CELL_FLUID", "CELL_SOLID", "HISTOGRAM_EDGES", "OVERDENSE_RATIO", "STILL_SPEED",
     "Measurement", "Views",
     "column_height", "dam_metrics", "density_histogram", "density_ratio", "density_stats", "depth_profile",
-    "divergence", "divergence_stats", "floor_speed", "fluid_mask", "front_x", "front_x_particles",
+    "divergence", "divergence_stats", "filled_mask", "floor_speed", "fluid_mask", "front_x", "front_x_particles",
     "gauge_column", "ghost_density", "ghost_weight", "grid_fields", "kinetic_energy", "liquid_fraction",
-    "max_speed", "measure", "particle_cells", "particle_counts", "particle_depth_profile", "particle_fields",
+    "max_speed", "mean_density", "measure", "particle_cells", "particle_counts", "particle_depth_profile", "particle_fields",
     "particles_outside", "potential_energy", "solid_mask", "surge_front", "volume", "water_level",
 ]
