@@ -41,14 +41,17 @@ void for_each_interior_face(const Dims& cells, int a, Visit&& visit) {
 // The sort's key of cell c (its bucket in s.sort.bucket_start): the coordinates
 // along s.sort.key_axes, fastest first. A local SortKey keeps the extents in
 // registers in the sort's per-particle loop (sort.cpp).
+// Keys are 32-bit, as the sort stores them (CellSort::key).
 struct SortKey {
   std::array<int, 3> axes;
-  std::size_t n0, n1;
+  std::uint32_t n0, n1;
   explicit SortKey(const State& s)
-      : axes(s.sort.key_axes), n0(std::size_t(s.cells.extent(axes[0]))), n1(std::size_t(s.cells.extent(axes[1]))) {}
+      : axes(s.sort.key_axes),
+        n0(std::uint32_t(s.cells.extent(axes[0]))),
+        n1(std::uint32_t(s.cells.extent(axes[1]))) {}
   // From the coordinates along axes[0], axes[1], axes[2].
-  std::size_t of_key_coordinates(int c0, int c1, int c2) const {
-    return std::size_t(c0) + n0 * (std::size_t(c1) + n1 * std::size_t(c2));
+  std::uint32_t of_key_coordinates(int c0, int c1, int c2) const {
+    return std::uint32_t(c0) + n0 * (std::uint32_t(c1) + n1 * std::uint32_t(c2));
   }
   std::size_t operator()(const int c[3]) const { return of_key_coordinates(c[axes[0]], c[axes[1]], c[axes[2]]); }
 };

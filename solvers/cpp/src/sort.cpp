@@ -44,7 +44,7 @@ void count_chunk(State& s, int c, int chunks) {
   for (std::size_t q = chunk_begin(p.count, c, chunks); q < chunk_begin(p.count, c + 1, chunks); ++q) {
     const int c0 = sort_cell_coordinate(x0[q], inv_h, n0), c1 = sort_cell_coordinate(x1[q], inv_h, n1),
               c2 = sort_cell_coordinate(x2[q], inv_h, n2);
-    key[q] = std::uint32_t(key_of.of_key_coordinates(c0, c1, c2));
+    key[q] = key_of.of_key_coordinates(c0, c1, c2);
     ++hist[key[q]];
   }
 }
@@ -56,15 +56,14 @@ void count_chunk(State& s, int c, int chunks) {
 FLIPBENCH_KERNEL double chunk_max_speed2(const Particles& p, int c, int chunks) {
   const float *vx = p.vel(0), *vy = p.vel(1), *vz = p.vel(2);
   constexpr int kLanes = 8;  // independent maxima, so the loop is one vector max per lane group
-  alignas(32) double lane[kLanes] = {};
-  alignas(32) int not_a_number[kLanes] = {};
+  alignas(32) double lane[kLanes] = {}, not_a_number[kLanes] = {};  // both double: one vector width
   const std::size_t begin = chunk_begin(p.count, c, chunks), end = chunk_begin(p.count, c + 1, chunks);
   std::size_t q = begin;
   for (; q + kLanes <= end; q += kLanes)
     for (int l = 0; l < kLanes; ++l) {
       const double x = vx[q + l], y = vy[q + l], z = vz[q + l], s2 = x * x + y * y + z * z;
       lane[l] = s2 > lane[l] ? s2 : lane[l];
-      not_a_number[l] |= int(s2 != s2);
+      not_a_number[l] = s2 != s2 ? 1.0 : not_a_number[l];
     }
   double m = 0.0;
   bool nan = false;
@@ -75,7 +74,7 @@ FLIPBENCH_KERNEL double chunk_max_speed2(const Particles& p, int c, int chunks) 
   }
   for (int l = 0; l < kLanes; ++l) {
     m = lane[l] > m ? lane[l] : m;
-    nan = nan || not_a_number[l];
+    nan = nan || not_a_number[l] != 0.0;
   }
   return nan ? std::numeric_limits<double>::quiet_NaN() : m;
 }
