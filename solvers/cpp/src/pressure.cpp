@@ -1,6 +1,7 @@
 // Stage 5: pressure projection on FLUID cells (p = 0 in air, Neumann at solids).
 #include <cmath>
 
+#include "dispatch.hpp"
 #include "flipcore/stages.hpp"
 #include "parallel.hpp"
 #include "internal.hpp"
@@ -58,6 +59,23 @@ PoissonWorkspace& poisson_workspace(State& s) {
 }
 
 // u -= factor * (q_b - q_a) / h on the faces selected by `mask` bits of the face flags.
+namespace {
+
+// u -= scale (q[upper] - q[upper - below]) on the non-solid faces [first, end)
+// of one row, whose cells on both sides lie in the box: branch-free (a solid
+// face keeps its u), so GCC vectorises it; the same operations per face.
+FLIPBENCH_KERNEL void subtract_row(float* __restrict u, const std::uint8_t* __restrict flags,
+                                   const double* __restrict q, std::ptrdiff_t below, double scale,
+                                   std::size_t first_face, std::size_t first_cell, int count) {
+  for (int i = 0; i < count; ++i) {
+    const std::size_t face = first_face + std::size_t(i), upper = first_cell + std::size_t(i);
+    const float updated = float(u[face] - scale * (q[upper] - q[std::ptrdiff_t(upper) - below]));
+    u[face] = (flags[face] & kFaceSolid) ? u[face] : updated;
+  }
+}
+
+}  // namespace
+
 void subtract_cell_gradient(State& s, const std::vector<double>& q, double factor, FaceFields& target) {
   const Dims d = s.cells;
   const double scale = factor / s.h;
@@ -66,14 +84,27 @@ void subtract_cell_gradient(State& s, const std::vector<double>& q, double facto
     const std::ptrdiff_t below = d.stride(a);
     const std::uint8_t* flags = s.face_flags[a].data.data();
     float* u = target[a].data.data();
+    // One face: the domain's boundary faces are solid, and their cells may lie
+    // outside the box, so only the flag is read before them.
+    const auto one_face = [&](int i, int j, int k) {
+      const std::size_t face = f.index(i, j, k);
+      if (flags[face] & kFaceSolid) return;
+      const std::size_t upper = d.index(i, j, k);
+      u[face] = float(u[face] - scale * (q[upper] - q[upper - below]));
+    };
     parallel_planes(f.nz, std::size_t(f.nx) * f.ny, s.threads, [&](int k) {
-      for (int j = 0; j < f.ny; ++j)
-        for (int i = 0; i < f.nx; ++i) {
-          const std::size_t face = f.index(i, j, k);
-          if (flags[face] & kFaceSolid) continue;
-          const std::size_t upper = d.index(i, j, k);
-          u[face] = float(u[face] - scale * (q[upper] - q[upper - below]));
+      for (int j = 0; j < f.ny; ++j) {
+        const bool boundary_row = (a == 1 && (j == 0 || j == d.ny)) || (a == 2 && (k == 0 || k == d.nz));
+        if (boundary_row) {
+          for (int i = 0; i < f.nx; ++i) one_face(i, j, k);
+        } else if (a == 0) {
+          one_face(0, j, k);
+          subtract_row(u, flags, q.data(), below, scale, f.index(1, j, k), d.index(1, j, k), d.nx - 1);
+          one_face(d.nx, j, k);
+        } else {
+          subtract_row(u, flags, q.data(), below, scale, f.index(0, j, k), d.index(0, j, k), f.nx);
         }
+      }
     });
   }
 }
