@@ -108,10 +108,22 @@ void parallel_planes(int planes, std::size_t plane_items, int threads, Body body
 
 // Per-block partial results of the reductions below, kept per calling thread
 // so that a step does not allocate once it has seen its largest reduction.
-inline std::vector<double>& reduction_scratch(std::size_t blocks) {
+inline std::vector<double>& reduction_partials() {
   thread_local std::vector<double> partial;
+  return partial;
+}
+
+inline std::vector<double>& reduction_scratch(std::size_t blocks) {
+  std::vector<double>& partial = reduction_partials();
   partial.assign(blocks, 0.0);
   return partial;
+}
+
+// Room on the calling thread for reductions of up to `items` items (8 B per
+// block of 4096), so that no reduction inside a step allocates when it is the
+// largest one so far (tests/allocation_test.cpp).
+inline void reserve_reduction_scratch(std::size_t items) {
+  reduction_partials().reserve(items / kReductionBlock + 1);
 }
 
 // Sum of term(i) over [0, n), bit-identical for any thread count.
@@ -133,6 +145,13 @@ double deterministic_sum(std::size_t n, int threads, Term term) {
   return total;
 }
 
+// The larger of m and t; NaN once either is NaN, so a broken state is noticed
+// whatever follows it (`!(t <= m) ? t : m` alone would let the next value replace a NaN m).
+inline double max_keeping_nan(double m, double t) {
+  if (m != m) return m;
+  return t <= m ? m : t;
+}
+
 template <typename Term>
 double parallel_max(std::size_t n, int threads, Term term) {
   const std::size_t blocks = (n + kReductionBlock - 1) / kReductionBlock;
@@ -143,15 +162,11 @@ double parallel_max(std::size_t n, int threads, Term term) {
     const std::size_t begin = std::size_t(b) * kReductionBlock;
     const std::size_t end = std::min(n, begin + kReductionBlock);
     double m = 0.0;
-    for (std::size_t i = begin; i < end; ++i) {
-      const double t = term(i);
-      if (!(t <= m)) m = t;  // keeps NaN, so a broken state is noticed
-    }
+    for (std::size_t i = begin; i < end; ++i) m = max_keeping_nan(m, term(i));
     partial[std::size_t(b)] = m;
   }
   double result = 0.0;
-  for (double p : partial)
-    if (!(p <= result)) result = p;
+  for (double p : partial) result = max_keeping_nan(result, p);
   return result;
 }
 

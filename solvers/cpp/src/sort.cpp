@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
+#include "dispatch.hpp"
 #include "flipcore/stages.hpp"
 #include "internal.hpp"
 #include "parallel.hpp"
@@ -38,12 +40,43 @@ void count_chunk(State& s, int c, int chunks) {
   std::uint32_t* hist = s.sort.histogram.data() + std::size_t(c) * keys;
   std::fill(hist, hist + keys, 0u);
   const float inv_h = s.inv_h;
+  const SortKey key_of(s);
   for (std::size_t q = chunk_begin(p.count, c, chunks); q < chunk_begin(p.count, c + 1, chunks); ++q) {
     const int c0 = sort_cell_coordinate(x0[q], inv_h, n0), c1 = sort_cell_coordinate(x1[q], inv_h, n1),
               c2 = sort_cell_coordinate(x2[q], inv_h, n2);
-    key[q] = std::uint32_t(c0 + n0 * (c1 + n1 * c2));
+    key[q] = key_of.of_key_coordinates(c0, c1, c2);
     ++hist[key[q]];
   }
+}
+
+// The largest squared speed of chunk c's particles (NaN if any is), in a
+// vectorised loop of its own after the chunk's keys (the velocities are then in
+// L2). The time step needs max |v| each step; measured here, inside the sort's
+// region, it costs no parallel region of its own.
+FLIPBENCH_KERNEL double chunk_max_speed2(const Particles& p, int c, int chunks) {
+  const float *vx = p.vel(0), *vy = p.vel(1), *vz = p.vel(2);
+  constexpr int kLanes = 8;  // independent maxima, so the loop is one vector max per lane group
+  alignas(32) double lane[kLanes] = {}, not_a_number[kLanes] = {};  // both double: one vector width
+  const std::size_t begin = chunk_begin(p.count, c, chunks), end = chunk_begin(p.count, c + 1, chunks);
+  std::size_t q = begin;
+  for (; q + kLanes <= end; q += kLanes)
+    for (int l = 0; l < kLanes; ++l) {
+      const double x = vx[q + l], y = vy[q + l], z = vz[q + l], s2 = x * x + y * y + z * z;
+      lane[l] = s2 > lane[l] ? s2 : lane[l];
+      not_a_number[l] = s2 != s2 ? 1.0 : not_a_number[l];
+    }
+  double m = 0.0;
+  bool nan = false;
+  for (; q < end; ++q) {
+    const double x = vx[q], y = vy[q], z = vz[q], s2 = x * x + y * y + z * z;
+    m = s2 > m ? s2 : m;
+    nan = nan || s2 != s2;
+  }
+  for (int l = 0; l < kLanes; ++l) {
+    m = lane[l] > m ? lane[l] : m;
+    nan = nan || not_a_number[l] != 0.0;
+  }
+  return nan ? std::numeric_limits<double>::quiet_NaN() : m;
 }
 
 // Keys [b K / blocks, (b + 1) K / blocks) of the prefix sum's block b.
@@ -121,6 +154,25 @@ void gather_particles(Particles& p, const std::uint32_t* source, float* scratch,
   gather(p.id.data(), key_scratch);
 }
 
+// A tile grown by kSlabSlack cells: sort coordinates [lo, hi) on the slab
+// axis, [row_lo, row_hi) on the band axis.
+struct CellWindow {
+  float inv_h;
+  int extent, rows, lo, hi, row_lo, row_hi;
+};
+
+// Whether the sort cells of particles [begin, end) all lie in the window: an
+// integer or over the range, which GCC vectorises (the AVX2 clone 8 lanes).
+FLIPBENCH_KERNEL bool all_inside(const float* x, const float* y, std::size_t begin, std::size_t end,
+                                 const CellWindow w) {
+  int outside = 0;
+  for (std::size_t q = begin; q < end; ++q) {
+    const int c = sort_cell_coordinate(x[q], w.inv_h, w.extent), r = sort_cell_coordinate(y[q], w.inv_h, w.rows);
+    outside |= int(c < w.lo) | int(c >= w.hi) | int(r < w.row_lo) | int(r >= w.row_hi);
+  }
+  return outside == 0;
+}
+
 }  // namespace
 
 // Whether every particle still lies within kSlabSlack cells of the tile
@@ -142,13 +194,11 @@ bool particles_stay_in_sorted_slabs(const State& s) {
     const int first = slab * t, last = std::min(extent, first + t);
     const int first_row = bands > 1 ? band * t : 0;
     const int last_row = bands > 1 ? std::min(rows, first_row + t) : rows;
+    const CellWindow window{s.inv_h, extent, rows, first - kSlabSlack, last + kSlabSlack,
+                            first_row - kSlabSlack, last_row + kSlabSlack};
     bool inside = true;
     for_each_tile_range(s, slab, band, bands, [&](std::size_t begin, std::size_t end) {
-      for (std::size_t q = begin; q < end; ++q) {
-        const int c = sort_cell_coordinate(x[q], s.inv_h, extent), r = sort_cell_coordinate(y[q], s.inv_h, rows);
-        inside &= c >= first - kSlabSlack && c < last + kSlabSlack;
-        inside &= r >= first_row - kSlabSlack && r < last_row + kSlabSlack;
-      }
+      inside = inside && all_inside(x, y, begin, end, window);
     });
     holds = holds && inside;
   }
@@ -168,12 +218,16 @@ void sort_particles_by_cell(State& s) {
   sort.scratch.resize(n);
   sort.histogram.resize(keys * std::size_t(chunks));
   std::array<std::uint32_t, kPrefixBlocks> block_total{};
+  std::array<double, kChunks> chunk_speed2{};
   const bool parallel = s.threads > 1 && n >= kMinParallelItems;
   StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (parallel)
   {
 #pragma omp for schedule(dynamic, 1) nowait
-    for (int c = 0; c < chunks; ++c) count_chunk(s, c, chunks);
+    for (int c = 0; c < chunks; ++c) {
+      count_chunk(s, c, chunks);
+      chunk_speed2[std::size_t(c)] = chunk_max_speed2(p, c, chunks);
+    }
     team.wait();
 #pragma omp for schedule(static) nowait
     for (std::size_t b = 0; b < kPrefixBlocks; ++b) block_total[b] = key_block_total(sort, keys, b, chunks);
@@ -192,6 +246,11 @@ void sort_particles_by_cell(State& s) {
     gather_particles(p, sort.source.data(), sort.scratch.data(), sort.key.data(), team);
   }
   sort.bucket_start[keys] = std::uint32_t(n);
+  // sqrt is monotone: the root of the largest square is the largest speed, bit
+  // for bit (max_particle_speed, solver.cpp, takes the roots first).
+  double speed2 = 0.0;
+  for (int c = 0; c < chunks; ++c) speed2 = max_keeping_nan(speed2, chunk_speed2[std::size_t(c)]);
+  sort.max_speed = std::sqrt(speed2);
   s.grid_velocity_at_particle_valid = false;  // rows moved
   sort.valid = true;
 }
