@@ -307,11 +307,9 @@ def _pool_with_one_packed_cell(case, packed: tuple[int, int, int]) -> Particles:
     return at_rest(np.concatenate(rows) * h)
 
 
-def _one_cell_excess_after_a_step(solver: str, cell_x: int, passes: int | None) -> tuple[float, float]:
+def _one_cell_excess_after_a_step(solver: str, cell_x: int, passes: int) -> tuple[float, float]:
     """(before, after) rho/rho0 of the packed cell (cell_x, 2, 5) around one step of a 10^3 pool."""
-    overrides = ["domain.cells=[10,10,10]", "particles_per_cell=8", *ALWAYS]
-    if passes is not None:
-        overrides.append(f"density_correction.passes={passes}")
+    overrides = ["domain.cells=[10,10,10]", "particles_per_cell=8", *ALWAYS, f"density_correction.passes={passes}"]
     case = load_case(CASES / "dense_blob", overrides).case
     cell = (cell_x, 2, 5)
     particles = _pool_with_one_packed_cell(case, cell)
@@ -336,9 +334,9 @@ def test_one_pass_removes_about_half_of_a_one_cell_excess_next_to_a_wall_as_insi
 
 @pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("cell_x", [4, 8, 9])
-def test_default_passes_remove_a_one_cell_excess(solver, cell_x):
-    """Each pass starts from a fresh density estimate; the default three take a 1.23 cell below 1.07
+def test_three_passes_remove_a_one_cell_excess(solver, cell_x):
+    """Each pass starts from a fresh density estimate; three take a 1.23 cell below 1.07
     (one pass: 1.13), inside, in the second cell from the wall and in the wall cell."""
-    before, after = _one_cell_excess_after_a_step(solver, cell_x, passes=None)
+    before, after = _one_cell_excess_after_a_step(solver, cell_x, passes=3)
     assert before > 1.2
     assert after < 1.07

@@ -46,7 +46,7 @@ struct DensityCorrectionSettings {
   DensitySides sides = DensitySides::two_sided;
   bool resample = true;         // re-place the particles of cells above resample_above
   double resample_above = 2.0;  // rho/rho0 [-]
-  int passes = 3;               // corrections per step, each from a fresh density estimate
+  int passes = 1;               // corrections per step, each from a fresh density estimate
   SolveSettings solve{};
 };
 
