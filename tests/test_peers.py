@@ -124,8 +124,9 @@ def test_tiny_dam_break_runs_through_the_adapter_and_falls(tiny_dam_break_throug
 @pytest.mark.xfail(strict=True, reason="open finding: measured as mass / mean density, the SPH column expands "
                    "by 13.9 % in its first 0.05 s (rho_p50 1.00 -> 0.85, its top 0.292 -> 0.333 m), which "
                    "the old min(rho/rho0, 1) volume could not read; measured: SPlisHSPlasH's DFSPH with "
-                   "volume-map walls in 2D (the seeded block is at SPH's rest density; a weightless block "
-                   "touching walls grows 23 %, one touching none does not), docs/peers.md")
+                   "volume-map walls expands per step (the seeded block is at SPH's rest density; a weightless "
+                   "block touching walls grows 23 %, one touching none does not; 10x shorter steps expand "
+                   "10x faster, SPlisHSPlasH's own 2D dam break too), docs/peers.md")
 def test_tiny_dam_break_through_the_adapter_keeps_its_volume(tiny_dam_break_through_the_adapter):
     _, end, _ = tiny_dam_break_through_the_adapter
     assert abs(end["volume_drift"]) < 0.05
