@@ -226,3 +226,17 @@ def test_thesis_report_compares_scopes_and_records_provenance(tiny_thesis):
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["provenance"]["git"]["commit"] and meta["provenance"]["machine"]
     assert meta["plan"]["name"] == "tiny" and not meta["failed_sections"]
+
+
+def test_a_compared_run_that_lost_or_gained_volume_gets_a_note_with_its_own_figure():
+    from flipbench.report.solvers_compared import volume_notes
+    rows = [{"solver": "cpp", "case": "dam", "refine": 0.25, "volume_drift_max": 0.002},
+            {"solver": "splishsplash", "case": "dam", "refine": 0.25, "volume_drift_max": 0.139},
+            {"solver": "python", "case": "dam", "refine": 0.5, "volume_drift_max": 0.08},
+            {"solver": "interFoam 1912", "case": "dam", "refine": 0.5, "volume_drift_max": float("nan")}]
+    notes = volume_notes(rows)
+    assert len(notes) == 2
+    assert notes[0].startswith("splishsplash on dam refine 0.25 changed its volume by up to 13.9 %")
+    assert "Open finding (volume)" in notes[0]
+    assert notes[1].startswith("python on dam refine 0.5 changed its volume by up to 8.0 %")
+    assert "SPlisHSPlasH" not in notes[1]

@@ -62,6 +62,25 @@ def _interfoam(case) -> dict | None:
             "cost_vs_cpp": math.nan, **_errors(table)}
 
 
+#: A |volume drift| above this in a compared run gets a note: its fronts and heights describe a
+#: liquid that did not keep its volume.
+VOLUME_NOTE_ABOVE = 0.05
+
+
+def volume_notes(rows: list[dict]) -> list[str]:
+    """One sentence per compared run whose liquid changed its volume by more than VOLUME_NOTE_ABOVE."""
+    notes = []
+    for row in rows:
+        drift = row.get("volume_drift_max", math.nan)
+        if math.isfinite(drift) and drift > VOLUME_NOTE_ABOVE:
+            known = (" (SPlisHSPlasH's DFSPH with volume-map walls expands the liquid at short steps: "
+                     "docs/peers.md, \"Open finding (volume)\")" if row["solver"] == "splishsplash" else "")
+            notes.append(f"{row['solver']} on {row['case']} refine {row['refine']:g} changed its volume by up to "
+                         f"{100 * drift:.1f} % in this run{known}: its front and height errors describe that "
+                         f"liquid, not the method's.")
+    return notes
+
+
 def run_section(spec, case_path: Callable[[str], str], out: Path,
                 log: Callable[[str], None]) -> tuple[list[dict], list[str]]:
     """All rows of the section and the solvers skipped (with why)."""

@@ -203,6 +203,8 @@ class ThesisReport:
         for line in skipped:
             self.report.note(f"Skipped {line}")
         self.report.table("solvers_compared", "Solvers compared on the same case", rows)
+        for line in solvers_compared.volume_notes(rows):
+            self.report.note(line)
         for row in rows:
             if row["solver"] != "cpp" and math.isfinite(row.get("cost_vs_cpp", math.nan)):
                 self.closing.append(
