@@ -279,6 +279,10 @@ def test_tiny_report_writes_markdown_html_and_a_csv_for_every_table(tiny_report)
     page = (out / "index.html").read_text()
     assert "<img src=\"data:image/png;base64," in page and 'src="http' not in page
     assert not list(out.glob("error-*.txt")), "an earlier build's error file outlived a build that did not fail"
+    packed = re.search(r"seeded at ([\d.]+) times rest density \(its case file\); at t = 0 its liquid measures "
+                       r"([\d.]+) of its rest volume", markdown)
+    assert packed, "the packed blob's note gives the volume measured at t = 0"
+    assert 0.8 / float(packed[1]) < float(packed[2]) < 1.0  # what the run measured, near 1/packing
 
 
 class _Collecting:

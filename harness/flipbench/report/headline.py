@@ -134,8 +134,10 @@ def surprising_notes(results: list[ThresholdResult]) -> list[str]:
         if packed > 1.0 and grown:
             shown = ", ".join(f"{m} {d:.3f}" for m, d in drift.items())
             ends = ", ".join(f"{m} {e:+.3f}" for m, e in final.items())
-            notes.append(f"{result.case_name} ({result.spec.solver}) is seeded at {packed:g} times rest density, "
-                         f"so at t = 0 its liquid fills 1/{packed:g} of its rest volume. As the packed blob "
+            start = first.sampled.samples[0].row.get("volume_error", math.nan) + 1.0
+            notes.append(f"{result.case_name} ({result.spec.solver}) is seeded at {packed:g} times rest density "
+                         f"(its case file); at t = 0 its liquid measures {start:.3f} of its rest volume "
+                         f"(1/{1 / start:.2f}: the seeding lattice rounds the packing). As the packed blob "
                          f"relaxes towards rest density, faster where the density correction pushes it apart, "
                          f"its measured volume grows towards the rest volume: max |volume drift| (against "
                          f"t = 0) {shown}. This is the initial packing resolving, not liquid being created: "

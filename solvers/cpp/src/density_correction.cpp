@@ -168,7 +168,7 @@ bool correct_density_once(State& s, bool first) {
   subtract_cell_gradient(s, ws.x, -1.0, s.dc->displacement);
   const bool local = dc.scope == DensityScope::local;
   const double moved = displace_particles(s, local ? &list_window_particles(s) : nullptr) / s.h;
-  st.dc_max_displacement = std::max(st.dc_max_displacement, moved);
+  st.dc_max_displacement = max_keeping_nan(st.dc_max_displacement, moved);  // a NaN move stays visible
   // The moves are small (mostly under a cell): usually P2G can skip its re-sort.
   s.sort.valid = (local && window_particles_stay_near_their_cells(s)) || particles_stay_in_sorted_slabs(s);
   s.grid_velocity_at_particle_valid = false;

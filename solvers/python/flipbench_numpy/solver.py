@@ -150,7 +150,7 @@ class NumpySolver:
         if first:
             stats["dc_solve_cells"] = result.solve_cells
         stats.update(dc_iterations=stats["dc_iterations"] + result.iterations, dc_residual=result.residual,
-                     dc_max_displacement=max(stats["dc_max_displacement"], result.max_displacement),
+                     dc_max_displacement=float(np.maximum(stats["dc_max_displacement"], result.max_displacement)),
                      dc_resampled_cells=stats["dc_resampled_cells"] + result.resampled_cells)
         return result.iterations > 0
 
