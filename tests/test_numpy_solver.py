@@ -243,11 +243,14 @@ def test_apic_keeps_linear_and_angular_momentum_of_a_rigid_rotation():
 
 def test_density_estimate_is_one_in_uniformly_seeded_cells_and_matches_the_metric():
     case, solver = build("hydrostatic_tank", ["jitter=0"])
+    start = seed_particles(case).positions  # the constructor's stage 1 estimates the initial particles
+    np.testing.assert_allclose(solver.density, metrics.density_ratio(start, case), rtol=1e-12, atol=1e-12)
     solver.step()
     # below the surface row; float32 input positions limit the agreement
     np.testing.assert_allclose(solver.density[:, :7, :], 1.0, rtol=1e-6)
-    start = seed_particles(case).positions
-    np.testing.assert_allclose(solver.density, metrics.density_ratio(start, case), rtol=1e-12, atol=1e-12)
+    # the step ends with stage 1 on the positions it leaves
+    np.testing.assert_allclose(solver.density, metrics.density_ratio(np.asarray(solver.positions), case),
+                               rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.parametrize("alpha, beta", [(1.05, 0.0), (1.2, 0.5), (0.9, 1.0)])

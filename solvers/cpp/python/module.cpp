@@ -354,7 +354,7 @@ NB_MODULE(_core, m) {
                      return view<std::uint32_t>(s, p.id.data(), {p.count}, {1});
                    })
       .def_prop_ro("density", [](const PySolver& s) { return grid_view(s, s.state().density); })
-      .def_prop_ro("cell_type", [](const PySolver& s) { return grid_view(s, s.state().cell_type); })
+      .def_prop_ro("cell_type", [](const PySolver& s) { return grid_view(s, s.state().projected_cell_type); })
       .def_prop_ro("pressure", [](const PySolver& s) { return grid_view(s, s.state().pressure); })
       .def_prop_ro("u", [](const PySolver& s) { return grid_view(s, s.state().velocity[0]); })
       .def_prop_ro("v", [](const PySolver& s) { return grid_view(s, s.state().velocity[1]); })

@@ -154,6 +154,7 @@ bool correct_density_once(State& s, bool first) {
     const long resampled = resample_degenerate_cells(s);
     st.dc_resampled_cells += resampled;
     if (resampled > 0) {
+      s.sort.max_speed_current = false;  // resampled particles take the grid velocity
       s.sort.valid = particles_stay_in_sorted_slabs(s);
       s.grid_velocity_at_particle_valid = false;
     }

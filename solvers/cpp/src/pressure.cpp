@@ -129,7 +129,7 @@ double max_fluid_divergence(const State& s) {
   for (int k = 0; k < d.nz; ++k)
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i)
-        if (s.cell_type[d.index(i, j, k)] == kFluid)
+        if (s.projected_cell_type[d.index(i, j, k)] == kFluid)
           worst = std::max(worst, std::abs(net_outflow(s, i, j, k)) / s.h);
   return worst;
 }

@@ -55,7 +55,8 @@ MemoryUse memory_use(const State& s) {
   m.particle_bytes = bytes(p.position) + bytes(p.velocity) + bytes(p.id) + bytes(p.affine) + bytes(s.sort.key) +
                      bytes(s.sort.source) + bytes(s.sort.scratch) + bytes(s.grid_velocity_at_particle);
   std::size_t g = bytes(s.sort.bucket_start) + bytes(s.sort.histogram) + bytes(s.obstacle_cell.data) +
-                  bytes(s.cell_type.data) + bytes(s.particle_count.data) + bytes(s.weight_sum.data) +
+                  bytes(s.cell_type.data) + bytes(s.projected_cell_type.data) +
+                  bytes(s.particle_count.data) + bytes(s.weight_sum.data) +
                   bytes(s.density.data) + bytes(s.pressure.data);
   for (int a = 0; a < 3; ++a)
     g += bytes(s.velocity[a].data) + bytes(s.velocity_old[a].data) + bytes(s.flip_pairs[a]) + bytes(s.accumulator[a]) +
@@ -107,9 +108,30 @@ StepSize choose_time_step(const State& s, double target_time) {
   return step_size(s, target_time, max_particle_speed(s));
 }
 
+namespace {
+
+// Every reduction of a step is over particles, cells or faces (of one component).
+void reserve_step_scratch(const State& s) {
+  reserve_reduction_scratch(std::max(s.particles.count, face_dims(s.cells, 0).size() + face_dims(s.cells, 1).size() +
+                                                            face_dims(s.cells, 2).size()));
+}
+
+// The largest particle speed now: the one the last sort measured, unless a
+// velocity changed since (resampling).
+double current_max_speed(const State& s) {
+  return s.sort.max_speed_current ? s.sort.max_speed : max_particle_speed(s);
+}
+
+}  // namespace
+
+// Stage 1 on the initial particles: the first step's cell types, N_i and sort
+// (docs/method.md, "Stages": a step ends with stages 1 and 2).
 Solver::Solver(const Config& config, const float* positions, const float* velocities, std::size_t count,
                int threads) {
   initialize_state(state_, config, positions, velocities, count, threads);
+  reserve_step_scratch(state_);
+  density_estimate_stage(state_);
+  state_.projected_cell_type.data = state_.cell_type.data;  // the view before any step
 }
 
 bool Solver::stage_enabled(Stage stage) const {
@@ -132,26 +154,23 @@ void Solver::timed(Stage stage, StageFunction run) {
   state_.stats.stage_ran[n] = true;
 }
 
-// The step of docs/method.md, stage by stage; a stage whose effect is off is skipped.
+// The step of docs/method.md, stage by stage; a stage whose effect is off is
+// skipped. Stages 3-8 use the estimate the previous step ended with (or the
+// constructor's); the step ends with stage 1 on the moved particles and stage 2,
+// so its recorded state is the corrected one, as in the IDP authors' loop.
 const StepStats& Solver::step_towards(double target_time) {
   State& s = state_;
   const auto start = Clock::now();
   s.stats = StepStats{};
   s.stats.step = s.step + 1;
-  // Every reduction of a step is over particles, cells or faces (of one component).
-  reserve_reduction_scratch(std::max(s.particles.count, face_dims(s.cells, 0).size() + face_dims(s.cells, 1).size() +
-                                                            face_dims(s.cells, 2).size()));
-  timed(Stage::density_estimate, density_estimate_stage);  // 1. rho/rho0, N_i, cell types
-  // The step size from the largest particle speed, which the sort inside
-  // density_estimate measured (no region of its own; the stage does not use dt).
-  const StepSize size = step_size(s, target_time, s.sort.max_speed);
+  reserve_step_scratch(s);
+  if (!s.classified) density_estimate_stage(s);  // run_stage moved the particles since
+  const StepSize size = step_size(s, target_time, current_max_speed(s));
   s.stats.dt = size.dt;
   s.stats.cfl_dt = size.cfl_dt;
   s.stats.max_speed = size.max_speed;
   s.dt = size.dt;
 
-  if (stage_enabled(Stage::density_correction))
-    timed(Stage::density_correction, correct_density);      // 2. threshold, density solve, moves
   timed(Stage::p2g, particles_to_grid);                     // 3. particles -> faces
   if (stage_enabled(Stage::forces)) timed(Stage::forces, apply_gravity);              // 4. v += g dt
   if (stage_enabled(Stage::viscosity)) timed(Stage::viscosity, apply_viscosity);      //    optional
@@ -159,6 +178,10 @@ const StepStats& Solver::step_towards(double target_time) {
   timed(Stage::extrapolate, extrapolate_velocity);          // 6. into air, solid faces zeroed
   timed(Stage::g2p, grid_to_particles);                     // 7. PIC / FLIP / APIC
   timed(Stage::advect, advect_particles);                   // 8. move, keep inside
+  s.projected_cell_type.data = s.cell_type.data;            // what the projection used (same size: no allocation)
+  timed(Stage::density_estimate, density_estimate_stage);  // 1. rho/rho0, N_i, cell types of the moved particles
+  if (stage_enabled(Stage::density_correction))
+    timed(Stage::density_correction, correct_density);      // 2. threshold, density solve, moves
 
   s.time = size.capped ? size.land_on : s.time + size.dt;
   s.step += 1;
@@ -188,7 +211,10 @@ std::int64_t Solver::run_stage(Stage stage) {
       project_pressure,       extrapolate_velocity, grid_to_particles, advect_particles};
   const auto start = Clock::now();
   kRun[static_cast<int>(stage)](s);
-  return elapsed_ns(start);
+  const std::int64_t ns = elapsed_ns(start);
+  // New velocities or positions: the next step starts with a fresh stage 1.
+  if (stage == Stage::g2p || stage == Stage::advect) s.classified = false;
+  return ns;
 }
 
 }  // namespace flipcore

@@ -251,6 +251,7 @@ void sort_particles_by_cell(State& s) {
   double speed2 = 0.0;
   for (int c = 0; c < chunks; ++c) speed2 = max_keeping_nan(speed2, chunk_speed2[std::size_t(c)]);
   sort.max_speed = std::sqrt(speed2);
+  sort.max_speed_current = true;
   s.grid_velocity_at_particle_valid = false;  // rows moved
   sort.valid = true;
 }

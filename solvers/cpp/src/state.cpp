@@ -145,6 +145,7 @@ void initialize_state(State& s, const Config& config, const float* positions, co
   mark_ghost_faces(s);
   compute_ghost_density(s);
   s.cell_type = Field<std::uint8_t>(s.cells, kAir);
+  s.projected_cell_type = Field<std::uint8_t>(s.cells, kAir);
   s.particle_count = Field<std::int32_t>(s.cells, 0);
   s.weight_sum = Field<double>(s.cells, 0.0);
   s.density = Field<float>(s.cells, 0.0f);

@@ -12,6 +12,7 @@ add_executable(flipcore_tests
   poisson_test.cpp
   pressure_test.cpp
   stencil_batch_test.cpp
+  step_order_test.cpp
   still_tank_test.cpp
   stress_test.cpp
   threshold_test.cpp

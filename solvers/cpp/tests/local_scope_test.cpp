@@ -132,8 +132,7 @@ TEST(LocalScope, SortShortcutImpliesTheFullCheck) {
   Solver solver = s.solver();
   long shortcut = 0, corrected = 0;
   for (int n = 0; n < 25; ++n) {
-    solver.run_stage(Stage::density_estimate);
-    solver.run_stage(Stage::density_correction);
+    solver.step();  // ends with the estimate and the correction: the state P2G of the next step sorts from
     const State& st = solver.state();
     if (st.stats.dc_triggered && st.stats.dc_iterations > 0) {
       ++corrected;
@@ -143,7 +142,6 @@ TEST(LocalScope, SortShortcutImpliesTheFullCheck) {
         EXPECT_TRUE(particles_stay_in_sorted_slabs(st)) << n;
       }
     }
-    solver.step();
   }
   EXPECT_GT(corrected, 5);
   EXPECT_GT(shortcut, 0);  // the shortcut was taken

@@ -50,7 +50,6 @@ class StepContext:
 
     size: StepSize
     stats: dict = field(default_factory=dict)
-    sampler: transfer.Sampler | None = None  # stencils at the current positions, None when stale
     grid_velocity: np.ndarray | None = None  # interp(u)(x_p) from G2P, (3, N)
 
     @property
@@ -78,23 +77,26 @@ class NumpySolver:
         self._c = np.zeros((3, 3, count)) if case.transfer.scheme == "apic" else None
         self._time, self._steps = 0.0, 0
         self._ghost = density.ghost_density(self.grid, case.particles_per_cell)
-        self._estimate = density.DensityEstimate(np.zeros(self.grid.cells), np.zeros(self.grid.cells, np.int64))
-        self._cell_type = self.grid.cell_types(self._estimate.counts)
         self._faces = [np.zeros(s) for s in self.grid.face_shapes]
         self._pressure = np.zeros(self.grid.cells) if case.has("pressure") else None
-        self._context: StepContext | None = None
+        self._context: StepContext | None = None  # the last step's
         self._stages = self._enabled_stages()
+        # Stage 1 on the initial particles: the first step's cell types and N_i (a step ends with 1 and 2).
+        self._sampler_now: transfer.Sampler | None = None  # stencils at the current positions, None when stale
+        self._density_estimate(None)
+        self._estimate_current = True  # False after run_stage re-ran g2p or advect
+        self._projected_cell_type = self._cell_type  # the `cell_type` view before any step
 
     def _enabled_stages(self):
-        """The eight stages of docs/method.md in order; a stage whose effect is off is not listed.
+        """The stages of docs/method.md in the order a step runs them; a stage whose effect is off is not listed.
 
-        Density correction with `mode: off` never runs, so it is not listed either.
+        A step runs 3 to 8 on the estimate the previous step ended with (or the constructor's), then 1 and 2
+        on the moved particles, so what it leaves is the corrected state (the IDP authors' loop). Density
+        correction with `mode: off` never runs, so it is not listed either.
         """
         has = self.case.has
         correct = has("density_correction") and self.case.density_correction.mode != "off"
         stages = [
-            ("density_estimate", self._density_estimate),
-            ("density_correction", self._density_correction) if correct else None,
             ("p2g", self._p2g),
             ("forces", self._forces) if has("gravity") else None,
             ("viscosity", self._viscosity) if has("viscosity") else None,
@@ -102,19 +104,21 @@ class NumpySolver:
             ("extrapolate", self._extrapolate),
             ("g2p", self._g2p),
             ("advect", self._advect),
+            ("density_estimate", self._density_estimate),
+            ("density_correction", self._density_correction) if correct else None,
         ]
         return [stage for stage in stages if stage is not None]
 
     # ------------------------------------------------------------------ stages
-    def _sampler(self, ctx: StepContext) -> transfer.Sampler:
-        """Stencils at the current positions, rebuilt after the particles moved."""
-        if ctx.sampler is None:
-            ctx.sampler = transfer.Sampler(self._x, self.grid)
-        return ctx.sampler
+    def _sampler(self, ctx: StepContext | None = None) -> transfer.Sampler:
+        """Stencils at the current positions, rebuilt after the particles moved (kept across steps)."""
+        if self._sampler_now is None:
+            self._sampler_now = transfer.Sampler(self._x, self.grid)
+        return self._sampler_now
 
-    def _density_estimate(self, ctx: StepContext) -> None:
-        """docs/method.md stage 1: rho/rho0, N_i and the cell types from the unmoved particles."""
-        self._estimate = density.estimate_density(self.grid, self._sampler(ctx), self.case.particles_per_cell,
+    def _density_estimate(self, ctx: StepContext | None) -> None:
+        """docs/method.md stage 1: rho/rho0, N_i and the cell types the next step's stages 3-7 use."""
+        self._estimate = density.estimate_density(self.grid, self._sampler(), self.case.particles_per_cell,
                                                   self._ghost)
         self._cell_type = self.grid.cell_types(self._estimate.counts)
         self._fluid_faces = self.grid.fluid_adjacent_faces(self._cell_type)
@@ -143,9 +147,9 @@ class NumpySolver:
             ctx.stats.update(dc_cells_over=over, dc_triggered=runs)
         if not runs:
             return False
-        result = density.correct_density(self._poisson, self._sampler(ctx), self._estimate, self._cell_type,
+        result = density.correct_density(self._poisson, self._sampler(), self._estimate, self._cell_type,
                                          triggered, settings, self._resampler(settings))
-        ctx.sampler = None  # the particles moved
+        self._sampler_now = None  # the particles moved
         stats = ctx.stats
         if first:
             stats["dc_solve_cells"] = result.solve_cells
@@ -209,7 +213,7 @@ class NumpySolver:
     def _advect(self, ctx: StepContext) -> None:
         """docs/method.md stage 8: euler (the thesis) or rk2, then back inside, out of solids."""
         advection.advect(self.grid, self._x, self._v, self._faces, ctx.dt, self.case.advection, ctx.grid_velocity)
-        ctx.sampler = ctx.grid_velocity = None  # the particles moved
+        self._sampler_now = ctx.grid_velocity = None  # the particles moved
 
     # ------------------------------------------------------------------ stepping
     def _empty_stats(self, size: StepSize) -> StepStats:
@@ -221,6 +225,9 @@ class NumpySolver:
         size = choose_step(self._v, self.grid.h, self._time, self.case.time, stop)
         ctx = StepContext(size=size, stats=self._empty_stats(size))
         start = _clock.perf_counter_ns()
+        if not self._estimate_current:  # run_stage moved the particles since
+            self._density_estimate(ctx)
+        self._projected_cell_type = self._cell_type  # stage 1 replaces the array, never writes into it
         for name, stage in self._stages:
             begin = _clock.perf_counter_ns()
             stage(ctx)
@@ -251,7 +258,12 @@ class NumpySolver:
             raise ValueError(f"stage {name!r} cannot run now (enabled: {', '.join(stages)}; step first)")
         begin = _clock.perf_counter_ns()
         stages[name](self._context)
-        return _clock.perf_counter_ns() - begin
+        elapsed = _clock.perf_counter_ns() - begin
+        if name in ("g2p", "advect"):  # new velocities or positions: the next step starts with a fresh stage 1
+            self._estimate_current = False
+        elif name == "density_estimate":
+            self._estimate_current = True
+        return elapsed
 
     # ------------------------------------------------------------------ views
     time = property(lambda self: self._time)
@@ -260,7 +272,7 @@ class NumpySolver:
     velocities = property(lambda self: _read_only(self._v.T))
     particle_ids = property(lambda self: _read_only(self._ids))
     density = property(lambda self: _read_only(self._estimate.ratio))
-    cell_type = property(lambda self: _read_only(self._cell_type))
+    cell_type = property(lambda self: _read_only(self._projected_cell_type))  # what stages 3-7 used
     u = property(lambda self: _read_only(self._faces[0]))
     v = property(lambda self: _read_only(self._faces[1]))
     w = property(lambda self: _read_only(self._faces[2]))

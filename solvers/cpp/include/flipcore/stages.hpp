@@ -47,7 +47,8 @@ void extrapolate_velocity(State& state);  // 6. extrapolate.cpp
 void grid_to_particles(State& state);     // 7. transfer.cpp
 void advect_particles(State& state);      // 8. advect.cpp
 
-// Largest |divergence| over FLUID cells [1/s] of the current face velocities (a diagnostic).
+// Largest |divergence| [1/s] of the current face velocities over the FLUID cells of the
+// last step's projection (projected_cell_type; a diagnostic).
 double max_fluid_divergence(const State& state);
 
 // Stage 8's boundary rule, shared with the density correction: clamp into the

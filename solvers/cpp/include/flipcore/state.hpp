@@ -39,6 +39,7 @@ struct CellSort {
   std::vector<std::uint32_t> histogram;     // chunks x keys
   std::vector<float> scratch;               // N floats for permuting blocks
   double max_speed = 0.0;  // the largest particle speed when last sorted [m/s] (NaN if any is)
+  bool max_speed_current = false;  // no velocity changed since (resampling changes some)
 };
 
 struct PoissonWorkspace;  // poisson.hpp
@@ -82,6 +83,9 @@ struct State {
   std::array<Field<std::uint8_t>, 3> ghost_face;
   bool has_obstacle_ghosts = false;
   Field<std::uint8_t> cell_type;
+  // The cell types the last step's stages 3-7 used (the `cell_type` view; the
+  // step's closing stage 1 overwrites cell_type for the next step).
+  Field<std::uint8_t> projected_cell_type;
   Field<std::int32_t> particle_count;  // N_i
   Field<double> weight_sum;            // density splat accumulator
   Field<float> density;                // rho_i / rho0
