@@ -41,7 +41,7 @@ class Stage(NamedTuple):
     optional: bool  # not one of the eight stages of the step (timed on its own when enabled)
 
 
-#: The stages of one step, in the order they run (docs/method.md "The step").
+#: The stages of one step by their number in docs/method.md ("Stages"); a step runs 3-8, then 1 and 2.
 STAGE_TABLE: tuple[Stage, ...] = (
     Stage("density_estimate", None, False),
     Stage("density_correction", "density_correction", False),
@@ -53,11 +53,11 @@ STAGE_TABLE: tuple[Stage, ...] = (
     Stage("g2p", None, False),
     Stage("advect", None, False),
 )
-#: The eight stages of the step, in order.
+#: The eight stages of the step, by number.
 STAGES: tuple[str, ...] = tuple(s.name for s in STAGE_TABLE if not s.optional)
 #: Extra stages, timed on their own when their effect is on.
 OPTIONAL_STAGES: tuple[str, ...] = tuple(s.name for s in STAGE_TABLE if s.optional)
-#: Every stage name, in run order.
+#: Every stage name, by number (viscosity between forces and pressure).
 ALL_STAGES: tuple[str, ...] = tuple(s.name for s in STAGE_TABLE)
 #: Stage -> effect that enables it (stages not listed always run).
 STAGE_EFFECT: dict[str, str] = {s.name: s.effect for s in STAGE_TABLE if s.effect is not None}
@@ -156,9 +156,9 @@ class SolverProtocol(Protocol):
     @property
     def particle_ids(self) -> np.ndarray: ...  # (N,) input index of each stored row
     @property
-    def density(self) -> np.ndarray: ...  # (nx, ny, nz) rho/rho0 from stage 1 of the last step
+    def density(self) -> np.ndarray: ...  # (nx, ny, nz) rho/rho0 from the stage 1 that ended the last step
     @property
-    def cell_type(self) -> np.ndarray: ...  # (nx, ny, nz) uint8: CELL_AIR/FLUID/SOLID
+    def cell_type(self) -> np.ndarray: ...  # (nx, ny, nz) uint8: CELL_AIR/FLUID/SOLID the last projection used
     @property
     def u(self) -> np.ndarray: ...  # (nx+1, ny, nz) grid velocity after projection + extrapolation
     @property

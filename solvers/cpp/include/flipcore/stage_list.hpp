@@ -1,7 +1,7 @@
 #pragma once
-// The stages of one step, in the order they run, with the names the harness
-// uses (harness/flipbench/vocabulary.py STAGE_TABLE; a test checks they agree).
-// Solver::step() (solver.cpp) calls them in this order, each timed.
+// The stages of one step by their number in docs/method.md, with the names the
+// harness uses (harness/flipbench/vocabulary.py STAGE_TABLE; a test checks they
+// agree). Solver::step() (solver.cpp) runs 3-8, then 1 and 2, each timed.
 #include <cstring>
 
 namespace flipcore {
