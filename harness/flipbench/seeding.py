@@ -1,10 +1,11 @@
 """Deterministic initial particles, seeded once by the harness for every solver.
 
-Each fluid box is filled with a lattice whose spacing gives
-`particles_per_cell * density_ratio` particles per cell, each point jittered
-inside its lattice cell with numpy's PCG64 generator (the rows next to a
-domain wall only along the wall, so they start half a spacing from it, the
-distance the solvers keep; no point is seeded closer). Points that fall in an
+Each fluid box is filled with a lattice holding `particles_per_cell *
+density_ratio` particles per cell (rows per axis: lattice.py, chosen so the
+box's count matches that target), each point jittered inside its lattice
+cell with numpy's PCG64 generator (the rows next to a domain wall only along
+the wall, so they start half a step from it; no point is seeded closer than
+the distance the solvers keep). Points that fall in an
 earlier box of the union, or inside an obstacle, are dropped, so overlapping
 shapes never duplicate particles. Both solvers receive the same float32
 arrays, so they start from bit-identical particles.
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .lattice import lattice_counts
 from .schema import Box, Case
 
 
@@ -34,7 +36,8 @@ def _inside(points: np.ndarray, box: Box) -> np.ndarray:
     return np.all((points >= lo) & (points < hi), axis=1)
 
 
-def _lattice(box: Box, spacing: float, jitter: float, rng: np.random.Generator, size: np.ndarray) -> np.ndarray:
+def _lattice(box: Box, per_cell: float, h: float, jitter: float, rng: np.random.Generator,
+             size: np.ndarray) -> np.ndarray:
     """The jittered lattice of `box`; the rows next to a domain wall get no jitter along its normal.
 
     Those rows then lie half a step from the wall, where the solvers keep
@@ -43,7 +46,8 @@ def _lattice(box: Box, spacing: float, jitter: float, rng: np.random.Generator, 
     """
     lo, hi = np.asarray(box.min, dtype=np.float64), np.asarray(box.max, dtype=np.float64)
     extent = hi - lo
-    counts = np.maximum(1, np.rint(extent / spacing)).astype(np.int64)
+    cap = max(1.0, 1.0 / float(np.cbrt(per_cell)))  # no step above a cell unless under 1 per cell
+    counts = np.asarray(lattice_counts(tuple(float(e) for e in extent / h), per_cell, cap), dtype=np.int64)
     step = extent / counts
     index = np.stack(np.meshgrid(*[np.arange(n) for n in counts], indexing="ij"), axis=-1).reshape(-1, 3)
     grid = lo + (index + 0.5) * step
@@ -76,8 +80,8 @@ def seed_particles(case: Case) -> Particles:
     margin = wall_margin(case)
     chunks_x, chunks_v = [], []
     for index, shape in enumerate(case.fluid):
-        spacing = h / np.cbrt(case.particles_per_cell * shape.density_ratio)
-        points = _lattice(shape.box, spacing, case.jitter, rng, size)
+        per_cell = case.particles_per_cell * shape.density_ratio
+        points = _lattice(shape.box, per_cell, h, case.jitter, rng, size)
         keep = np.ones(len(points), dtype=bool)
         for earlier in case.fluid[:index]:
             keep &= ~_inside(points, earlier.box)
