@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "flipcore/solver.hpp"
+#include "lattice_counts.hpp"
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -63,9 +64,12 @@ struct Scene {
 void fill_box(Scene& s, const Vec3d& lo, const Vec3d& hi, double density_ratio) {
   std::mt19937 rng(1);
   std::uniform_real_distribution<double> jitter(-0.25, 0.25);
-  const double spacing = s.config.h / std::cbrt(s.config.particles_per_cell * density_ratio);
-  int n[3];
-  for (int a = 0; a < 3; ++a) n[a] = std::max(1, int(std::lround((hi[a] - lo[a]) / spacing)));
+  // The harness's rows per axis (lattice_counts.hpp), so both benches time the same particle count.
+  const double per_cell = s.config.particles_per_cell * density_ratio;
+  const double h = s.config.h;
+  const lattice::Counts n =
+      lattice::counts({(hi[0] - lo[0]) / h, (hi[1] - lo[1]) / h, (hi[2] - lo[2]) / h}, per_cell,
+                      std::max(1.0, 1.0 / std::cbrt(per_cell)));
   for (int k = 0; k < n[2]; ++k)
     for (int j = 0; j < n[1]; ++j)
       for (int i = 0; i < n[0]; ++i) {

@@ -3,7 +3,7 @@
 
     valgrind --tool=callgrind --callgrind-out-file=cg.out \\
         build/cpp/bench/flipcore_bench dense_blob --threads 1 --warmup 10 --steps 7
-    python3 solvers/cpp/bench/stage_instructions.py cg.out --particles 117649 --steps 7 [BASE.out]
+    python3 solvers/cpp/bench/stage_instructions.py cg.out --particles 120050 --steps 7 [BASE.out]
 
 flipcore_bench zeroes the callgrind counters after its warm-up, so the profile
 holds the timed steps only. Each stage is the inclusive count of the function

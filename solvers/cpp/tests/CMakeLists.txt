@@ -8,6 +8,7 @@ add_executable(flipcore_tests
   determinism_test.cpp
   extrapolate_test.cpp
   idp_test.cpp
+  lattice_counts_test.cpp
   local_scope_test.cpp
   poisson_test.cpp
   pressure_test.cpp
