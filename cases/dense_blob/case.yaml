@@ -20,7 +20,7 @@ time: {end: 2.0, cfl: 1.0, dt_max: 0.005, output_every: 0.05}
 solvers: [cpp, python]
 checks:
   particle_count: exact
-  # No volume_drift_max: V = mass / mean density starts at the blob's packed volume (rho_mean 4.30:
-  # the seeding lattice rounds 4.39 to 49^3 particles) and is meant to grow ~4.3x as the blob relaxes
+  # No volume_drift_max: V = mass / mean density starts at the blob's packed volume (rho_mean 4.39:
+  # 49 x 49 x 50 = 120,050 particles for 120,039) and is meant to grow ~4.4x as the blob relaxes
   # to rest density, so its drift measures nothing here.
   density_max: 2.0
