@@ -95,7 +95,7 @@ def _brute_force_best_error(extent, per_cell, cap):
 
 @pytest.mark.parametrize("extent, per_cell", [
     ((16, 8, 2), 4), ((4, 4, 4), 24), ((2, 3, 1), 14), ((1, 1, 1), 2), ((2.5, 1.5, 3), 3), ((3, 1, 1), 27),
-    ((1.7, 2.2, 0.9), 8), ((5, 2, 1), 6.5), ((1, 1, 1), 64), ((6, 1, 2), 1),
+    ((1.7, 2.2, 0.9), 8), ((5, 2, 1), 6.5), ((1, 1, 1), 64), ((6, 1, 2), 1), ((10, 10, 0.2), 8),
 ])
 def test_lattice_counts_reach_the_best_count_within_the_bounds(extent, per_cell):
     cap = max(1.0, per_cell ** (-1 / 3))

@@ -54,11 +54,12 @@ def _quantised(value: float) -> int:
 
 
 def _axis_range(extent: float, ideal_rows: float, cap: float) -> tuple[int, int]:
-    """Rows an axis may take: no step above `cap`; steps within MAX_STEP_RATIO^(2/3) of the ideal
-    one (two steps at most MAX_STEP_RATIO apart whose product is the ideal one's cube)."""
+    """Rows an axis may take: no step above `cap`, and at most MAX_STEP_RATIO^(2/3) times the
+    ideal rows (two steps at most MAX_STEP_RATIO apart whose product is the ideal one's cube).
+    No lower bound but one row: an axis forced to more rows (a box thinner than a step) leaves
+    the others fewer."""
     least = max(1, math.ceil(extent / cap - _EPS))
-    spread = 1.01 * MAX_STEP_RATIO ** (2.0 / 3.0)
-    return max(least, math.floor(ideal_rows / spread)), max(least, math.ceil(ideal_rows * spread))
+    return least, max(least, math.ceil(ideal_rows * 1.01 * MAX_STEP_RATIO ** (2.0 / 3.0)))
 
 
 def _step_ratio(steps: list[float], counts: tuple[int, ...]) -> float:

@@ -56,13 +56,13 @@ inline double count_error(const Counts& c, double target) { return std::fabs(dou
 // the longest step in cells (1, or the ideal spacing where per_cell < 1).
 inline Counts counts(const Extent& extent, double per_cell, double cap) {
   const double target = per_cell * extent[0] * extent[1] * extent[2];
-  const double spread = 1.01 * std::pow(kMaxStepRatio, 2.0 / 3.0);
+  // Rows per axis: no step above `cap`, at most kMaxStepRatio^(2/3) times the ideal rows, no
+  // lower bound but one row (an axis forced to more rows leaves the others fewer).
   long lo[3], hi[3];
   for (int a = 0; a < 3; ++a) {
     const double ideal = extent[a] * std::pow(per_cell, 1.0 / 3.0);
-    const long least = std::max(1L, long(std::ceil(extent[a] / cap - kEps)));
-    lo[a] = std::max(least, long(std::floor(ideal / spread)));
-    hi[a] = std::max(least, long(std::ceil(ideal * spread)));
+    lo[a] = std::max(1L, long(std::ceil(extent[a] / cap - kEps)));
+    hi[a] = std::max(lo[a], long(std::ceil(ideal * 1.01 * std::pow(kMaxStepRatio, 2.0 / 3.0))));
   }
   auto candidates = [&](double slack, double max_ratio) {
     std::vector<Counts> out;

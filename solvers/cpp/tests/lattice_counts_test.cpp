@@ -34,6 +34,10 @@ TEST(LatticeCounts, DenseBlobHoldsItsTargetWithinATenthOfAPercent) {
   EXPECT_LE(std::fabs(double(n[0] * n[1] * n[2]) - target), 1e-3 * target);
 }
 
+TEST(LatticeCounts, AnAxisForcedToOneRowLeavesTheOthersFewer) {
+  EXPECT_EQ(rows({10, 10, 0.2}, 8), (lattice::Counts{10, 16, 1}));  // exactly 8 * 10 * 10 * 0.2 = 160
+}
+
 TEST(LatticeCounts, StepsStayWithinACellAndTwoToOneOfEachOther) {
   for (double per_cell : {1.0, 2.0, 3.0, 4.0, 6.5, 14.0, 24.0, 61.46}) {
     const lattice::Extent extent = {5, 2.5, 3};
