@@ -253,13 +253,29 @@ def test_density_estimate_is_one_in_uniformly_seeded_cells_and_matches_the_metri
                                rtol=1e-12, atol=1e-12)
 
 
+def _positions_the_closing_estimate_sees(solver: NumpySolver) -> list[np.ndarray]:
+    """Records, each step, the positions its closing stage 1 estimates (moved, not yet corrected)."""
+    seen = []
+
+    def recorded(stage):
+        def run(ctx):
+            seen.append(np.array(solver.positions))
+            stage(ctx)
+        return run
+
+    solver._stages = [(name, recorded(stage) if name == "density_estimate" else stage)
+                      for name, stage in solver._stages]
+    return seen
+
+
 @pytest.mark.parametrize("alpha, beta", [(1.05, 0.0), (1.2, 0.5), (0.9, 1.0)])
 def test_threshold_fires_exactly_when_a_cell_exceeds_alpha_plus_beta_count_ratio(alpha, beta):
     overrides = SMALL_BLOB + [f"density_correction.alpha={alpha}", f"density_correction.beta={beta}"]
     case, solver = build("dense_blob", overrides)
+    seen = _positions_the_closing_estimate_sees(solver)
     for _ in range(4):
-        before = np.array(solver.positions)
-        stats = solver.step()
+        stats = solver.step()  # its correction ends it, from the estimate of the moved particles
+        before = seen[-1]
         ratio = metrics.density_ratio(before, case)
         counts = metrics.particle_counts(before, case)
         fluid = metrics.fluid_mask(before, case)
