@@ -104,3 +104,24 @@ def test_with_the_correction_the_order_matters():
     now, before = NumpySolver(case, particles), _CorrectionFirst(case, particles)
     now.step(), before.step()
     assert not np.array_equal(np.asarray(now.positions), np.asarray(before.positions))
+
+
+def _fluid_cells(case, solver) -> np.ndarray:
+    return metrics.fluid_mask(np.asarray(solver.positions, dtype=np.float64), case)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_a_step_after_run_stage_moved_the_particles_starts_with_a_fresh_estimate(solver):
+    """run_stage("advect") between steps moves the particles after the closing estimate; the next
+    step re-estimates first, so its projection uses the cell types of the particles it moves."""
+    case = load_case(CASES / "dam_break_2d", SMALL_DAM).case
+    s = make_solver(solver, case, seed_particles(case), threads=1)
+    for _ in range(10):
+        s.step()  # the surge runs at ~1 m/s
+    estimated = _fluid_cells(case, s)
+    for _ in range(5):
+        s.run_stage("advect")
+    moved = _fluid_cells(case, s)
+    assert (moved != estimated).any()
+    s.step()
+    assert np.array_equal(np.asarray(s.cell_type) == 1, moved)

@@ -164,7 +164,7 @@ const StepStats& Solver::step_towards(double target_time) {
   s.stats = StepStats{};
   s.stats.step = s.step + 1;
   reserve_step_scratch(s);
-  if (!s.classified) density_estimate_stage(s);  // run_stage moved the particles since
+  if (!s.classified) density_estimate_stage(s);  // run_stage re-ran advect since
   const StepSize size = step_size(s, target_time, current_max_speed(s));
   s.stats.dt = size.dt;
   s.stats.cfl_dt = size.cfl_dt;
@@ -201,8 +201,7 @@ std::vector<StepStats> Solver::advance_to(double t) {
 std::int64_t Solver::run_stage(Stage stage) {
   if (!stage_enabled(stage))
     throw std::invalid_argument(std::string("stage '") + stage_name(stage) + "' is not enabled by this case");
-  State& s = state_;
-  if (!s.classified) density_estimate_stage(s);
+  State& s = state_;  // the constructor ran stage 1
   if (s.dt <= 0.0) s.dt = choose_time_step(s, -1.0).dt;
   if (stage == Stage::p2g && !s.sort.valid) sort_particles_by_cell(s);
   // Indexed by Stage (stage_list.hpp): what run_stage re-runs.
@@ -212,8 +211,9 @@ std::int64_t Solver::run_stage(Stage stage) {
   const auto start = Clock::now();
   kRun[static_cast<int>(stage)](s);
   const std::int64_t ns = elapsed_ns(start);
-  // New velocities or positions: the next step starts with a fresh stage 1.
-  if (stage == Stage::g2p || stage == Stage::advect) s.classified = false;
+  // New velocities: the next step measures the speed again; new positions: it starts with stage 1.
+  if (stage == Stage::g2p || stage == Stage::advect) s.sort.max_speed_current = false;
+  if (stage == Stage::advect) s.classified = false;
   return ns;
 }
 

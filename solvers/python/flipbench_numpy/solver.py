@@ -84,7 +84,7 @@ class NumpySolver:
         # Stage 1 on the initial particles: the first step's cell types and N_i (a step ends with 1 and 2).
         self._sampler_now: transfer.Sampler | None = None  # stencils at the current positions, None when stale
         self._density_estimate(None)
-        self._estimate_current = True  # False after run_stage re-ran g2p or advect
+        self._estimate_current = True  # False after run_stage re-ran advect
         self._projected_cell_type = self._cell_type  # the `cell_type` view before any step
 
     def _enabled_stages(self):
@@ -225,7 +225,7 @@ class NumpySolver:
         size = choose_step(self._v, self.grid.h, self._time, self.case.time, stop)
         ctx = StepContext(size=size, stats=self._empty_stats(size))
         start = _clock.perf_counter_ns()
-        if not self._estimate_current:  # run_stage moved the particles since
+        if not self._estimate_current:  # run_stage re-ran advect since
             self._density_estimate(ctx)
         self._projected_cell_type = self._cell_type  # stage 1 replaces the array, never writes into it
         for name, stage in self._stages:
@@ -259,7 +259,7 @@ class NumpySolver:
         begin = _clock.perf_counter_ns()
         stages[name](self._context)
         elapsed = _clock.perf_counter_ns() - begin
-        if name in ("g2p", "advect"):  # new velocities or positions: the next step starts with a fresh stage 1
+        if name == "advect":  # new positions: the next step starts with a fresh stage 1
             self._estimate_current = False
         elif name == "density_estimate":
             self._estimate_current = True

@@ -90,7 +90,7 @@ struct State {
   Field<double> weight_sum;            // density splat accumulator
   Field<float> density;                // rho_i / rho0
   Field<float> ghost_density;          // what the solids around a cell add to rho_i / rho0 (static)
-  bool classified = false;             // cell types/density exist for the current particles
+  bool classified = false;             // the estimate is of the particles the next step starts from
 
   FaceFields velocity;
   // rk2 only: the grid velocity G2P sampled at each particle, which is also the
