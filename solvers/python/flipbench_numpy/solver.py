@@ -110,7 +110,7 @@ class NumpySolver:
         return [stage for stage in stages if stage is not None]
 
     # ------------------------------------------------------------------ stages
-    def _sampler(self, ctx: StepContext | None = None) -> transfer.Sampler:
+    def _sampler(self) -> transfer.Sampler:
         """Stencils at the current positions, rebuilt after the particles moved (kept across steps)."""
         if self._sampler_now is None:
             self._sampler_now = transfer.Sampler(self._x, self.grid)
@@ -167,7 +167,7 @@ class NumpySolver:
 
     def _p2g(self, ctx: StepContext) -> None:
         """docs/method.md stage 3 (thesis eqs. 3-15): splat to faces; keep u_old (FLIP) and weight sums."""
-        stencils = self._sampler(ctx).faces()
+        stencils = self._sampler().faces()
         self._faces, self._weight_sums = transfer.particles_to_grid(stencils, self._x, self._v, self._c)
         self._old_faces = [face.copy() for face in self._faces] if self.case.transfer.scheme == "flip" else None
 
@@ -201,12 +201,12 @@ class NumpySolver:
         scheme = self.case.transfer
         factors = walls.tangential_factors(self.grid, self._x)  # None unless no-slip domain walls
         new_v, ctx.grid_velocity = transfer.grid_to_particles(
-            self._sampler(ctx).faces(), self._faces, self._old_faces, self._v, scheme.scheme, scheme.flip_ratio,
+            self._sampler().faces(), self._faces, self._old_faces, self._v, scheme.scheme, scheme.flip_ratio,
             factors)
         if self._c is not None:
-            self._c = transfer.apic_affine(self._sampler(ctx).faces(), self._faces)
+            self._c = transfer.apic_affine(self._sampler().faces(), self._faces)
             if factors is not None:
-                free_slip = transfer.interpolate(self._sampler(ctx).faces(), self._faces)
+                free_slip = transfer.interpolate(self._sampler().faces(), self._faces)
                 self._c = walls.ramped_affine(self._c, free_slip, factors, self.grid, self._x)
         self._v = new_v
 
