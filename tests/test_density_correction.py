@@ -51,7 +51,8 @@ def max_density(case, solver) -> float:
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_packed_blob_never_gets_denser_than_it_started(solver):
     """The unbounded compress-only error asked a 4.4x cell for a ~10x volume change in one step
-    (dense_blob: 4.42 -> 7.25 after step 1); clamped to 0.5 it relaxes over a few steps."""
+    (first version, the correction at the start of step 1 on the old seeding: dense_blob
+    4.42 -> 7.25); clamped to 0.5 it relaxes over a few steps."""
     case, s = build(solver, "dense_blob", SMALL_BLOB + ALWAYS)
     start = max_density(case, s)
     assert start > 4.0
@@ -129,7 +130,7 @@ def test_resting_layer_reads_one_next_to_one_two_and_three_walls(solver, ppc, ob
     """Floor cells (1 wall), edges (2), corners (3), and cells against an obstacle read 1."""
     case, particles = _corner_layer(LATTICES[ppc], ppc, obstacle)
     s = make_solver(solver, case, particles, threads=1)
-    s.step()  # stage 1 of the step sets the density view from the unmoved particles
+    s.step()  # the step's closing stage 1 sets the density view (particles at rest barely move in one step)
     density = np.asarray(s.density)
     buried = np.zeros(case.cells, dtype=bool)
     buried[: (4 if obstacle else 6), :2, :] = True  # the top row of the layer touches air
@@ -180,7 +181,8 @@ def _touches_air(fluid: np.ndarray) -> np.ndarray:
 def test_still_tank_stays_still_at_rest_density_with_the_correction_always(solver, ppc):
     """hydrostatic_tank, correction every step: |v| <= 1e-3 m/s and rho/rho0 in [0.95, 1.05] in
     every fluid cell below the free surface, the floor and wall layers included (at 4 per
-    cell the seeding lattice is not commensurate with the cells: the correction evens it out)."""
+    cell lattice.py seeds 1 x 2 x 2 rows per cell, which read 1 unjittered; the jitter's noise
+    is what the correction evens out)."""
     case, s = build(solver, "hydrostatic_tank", [f"particles_per_cell={ppc}", *ALWAYS])
     for t in (0.25, 0.5):
         s.advance_to(t)

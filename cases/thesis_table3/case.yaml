@@ -1,6 +1,7 @@
 # The thesis's Table 3 test as literally as its text allows: 120,000 particles of 0.07 g
 # in 25^3 cells of 1 cm, FLIP blend 0.05 (GridToParticles(0.05f)), forward-Euler push,
-# the thesis's stage order. Every assumption is listed in README.md.
+# the thesis's stages (a step runs them 3-8 then 1, 2: the same cycle). Every assumption
+# is listed in README.md.
 schema: 1
 name: thesis_table3
 description: Thesis Table 3 literally - 120,000 particles of 0.07 g packed in a 25^3 grid corner, FLIP 0.05, Euler push

@@ -19,7 +19,8 @@ under rest density. Here the rows of the three axes are chosen together:
 
 Bounds: no step longer than a cell (or than the ideal spacing, where fewer
 than one particle per cell is asked for) and no two steps more than
-`MAX_STEP_RATIO` apart; an axis of a single row has no step and is exempt.
+`MAX_STEP_RATIO` apart (dropped when no candidate meets it); an axis of a
+single row has no step and is exempt.
 docs/method.md ("Initial particles") gives the measurements behind the
 choice. solvers/cpp/bench/lattice_counts.hpp is the same rule for the native
 benchmark's scenes; keep the two in step (tests/test_seeding.py checks that

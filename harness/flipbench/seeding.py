@@ -40,9 +40,9 @@ def _lattice(box: Box, per_cell: float, h: float, jitter: float, rng: np.random.
              size: np.ndarray) -> np.ndarray:
     """The jittered lattice of `box`; the rows next to a domain wall get no jitter along its normal.
 
-    Those rows then lie half a step from the wall, where the solvers keep
-    particles and where the ghost density counts the wall's own rows
-    (docs/method.md stages 1 and 8): a still tank starts in the state it rests in.
+    Those rows then lie half a step from the wall (clipped to the solvers' margin m where that
+    is closer; docs/method.md "Initial particles"), which stage 1's wall mirror reads like the
+    rest lattice: a still tank starts in the state it rests in.
     """
     lo, hi = np.asarray(box.min, dtype=np.float64), np.asarray(box.max, dtype=np.float64)
     extent = hi - lo

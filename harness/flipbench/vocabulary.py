@@ -157,6 +157,7 @@ class SolverProtocol(Protocol):
     def particle_ids(self) -> np.ndarray: ...  # (N,) input index of each stored row
     @property
     def density(self) -> np.ndarray: ...  # (nx, ny, nz) rho/rho0 from the stage 1 that ended the last step
+    # (with passes > 1, the last pass's re-estimate)
     @property
     def cell_type(self) -> np.ndarray: ...  # (nx, ny, nz) uint8: CELL_AIR/FLUID/SOLID the last projection used
     @property

@@ -50,7 +50,7 @@ class Views:
     u: Any = None  # (nx+1, ny, nz); None before the first step
     v: Any = None
     w: Any = None
-    cell_type: Any = None  # (nx, ny, nz) from the solver's last step
+    cell_type: Any = None  # (nx, ny, nz) from the solver's last step (t = 0: its constructor's stage 1)
     pressure: Any = None  # (nx, ny, nz) [Pa]
     particle_ids: Any = None  # (N,) input index of each row
 

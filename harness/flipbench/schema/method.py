@@ -9,7 +9,7 @@ from pydantic import Field, StrictBool, model_validator
 from .base import MAX_OUTPUTS, PositiveFloat, Strict
 
 #: density_correction.passes: one, the authors' single projection per step (the thesis's stage). Three
-#: lower dense_blob's late-time max (always: above 1.1 at 89 % -> 62 % of the outputs in [1.5, 2] s, seed 1)
+#: lower dense_blob's late-time max (always: above 1.1 at 30 % -> 0 % of the outputs in [1.5, 2] s, seed 1)
 #: but do not remove it, at 1.8x its step and 2.7x the corrected dam break's run (docs/method.md stage 2).
 PASSES_DEFAULT = 1
 

@@ -1,6 +1,7 @@
 #pragma once
-// The solver: owns the state and runs the stages of docs/method.md in order
-// (Solver::step, solver.cpp), each timed. No Python, no engine: embeddable as is.
+// The solver: owns the state and runs the stages of docs/method.md, 3-8 then 1
+// and 2 (Solver::step_towards, solver.cpp; stage 1 also once in the constructor),
+// each timed in the step. No Python, no engine: embeddable as is.
 #include <cstdint>
 #include <stdexcept>
 #include <vector>

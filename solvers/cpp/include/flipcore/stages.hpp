@@ -1,7 +1,7 @@
 #pragma once
 // The eight stages of the step (plus optional viscosity), each a function of the
 // state, one source file each; docs/method.md fixes what each one computes and
-// Solver::step (solver.cpp) runs them in the order of stage_list.hpp.
+// Solver::step_towards (solver.cpp) runs 3-8, then 1 and 2 (stage_list.hpp numbers them).
 #include <cstdint>
 
 #include "flipcore/state.hpp"
