@@ -20,5 +20,5 @@ output: {particles: false, grid: false}
 solvers: [cpp, python]
 checks:
   particle_count: exact
-  volume_drift_max: 1.0           # grows as the cell spreads: measured 0.42
+  volume_drift_max: 1.0           # grows as the cell spreads: measured 0.72 (gate baseline)
   energy_growth_max: 0.01

@@ -20,5 +20,5 @@ output: {particles: false, grid: false}
 solvers: [cpp, python]
 checks:
   particle_count: exact
-  volume_drift_max: 8.0           # 8x packed relaxing to rest density reads +7: measured 7.12
+  volume_drift_max: 8.0           # 8x packed relaxing to rest density reads +7: measured 7.05 (gate baseline)
   energy_growth_max: 0.01
