@@ -9,7 +9,7 @@
 # base, new, base, new, ...:
 #   dense_blob, 1 thread and 2 threads (50 steps after 10; adaptive density
 #     correction as in cases/dense_blob), and
-#   dam_break_3d --refine 3.2 (1,005,312 particles), 2 threads (10 steps after 3).
+#   dam_break_3d --refine 3.2 (1,007,237 particles), 2 threads (10 steps after 3).
 # Each run writes DIR/json/SCENE.BUILD.N.json; interleaved_summary.py pools each
 # scene's runs into DIR/SCENE.BUILD.json (per-stage medians over the repeats)
 # and prints `flipbench bench --compare` of the pair (ratio new/base). The load

@@ -9,7 +9,9 @@ For each SCENE and build it reads OUT/json/SCENE.BUILD.N.json (one flipcore_benc
 the repeats of the per-run medians, iqr_ms the spread of those run medians
 between repeats (how far the load moved the runs). Then it prints the pair with
 `flipbench bench --compare` (a flipbench on PATH or in the checkout's .venv), or
-the same columns itself when no flipbench is installed.
+the same columns itself when no flipbench is installed or when it refuses the
+pair (the builds seed different particle counts, after a seeding change: the
+table then states both counts).
 """
 
 from __future__ import annotations
@@ -86,10 +88,13 @@ def main() -> int:
         print(f"\n== {scene}: run medians (ms) base {pooled['base']['run_medians_ms']}, "
               f"new {pooled['new']['run_medians_ms']}")
         base_path, new_path = (os.path.join(out, f"{scene}.{label}.json") for label in ("base", "new"))
-        if command:
-            subprocess.run([*command, "bench", "--compare", base_path, new_path], check=True)
-        else:
-            print_table(pooled["base"], pooled["new"])
+        if command and subprocess.run([*command, "bench", "--compare", base_path, new_path]).returncode == 0:
+            continue
+        if command:  # refused: the builds seed different particle counts (a seeding change), say so and go on
+            print(f"  particles: base {pooled['base']['particles']}, new {pooled['new']['particles']}; "
+                  "the ratios below compare different scenes (per particle: divide by the count ratio "
+                  f"{pooled['new']['particles'] / pooled['base']['particles']:.4f})")
+        print_table(pooled["base"], pooled["new"])
     return 0
 
 
