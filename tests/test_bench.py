@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -76,3 +78,22 @@ def test_bench_refuses_an_unusable_thread_count_in_one_line(threads, capsys):
     assert main(["bench", "dense_blob", "--threads", threads, "--steps", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--threads must be between 1 and" in err[0]
+
+
+def _native_run(path: Path, particles: int, median: float) -> None:
+    path.write_text(json.dumps({"case": "dense_blob", "solver": "cpp-native", "threads": 1, "steps": 5,
+                                "particles": particles, "median_ms": median, "stages": {"p2g": median / 2}}))
+
+
+def test_interleaved_summary_tables_builds_that_seed_different_counts(tmp_path):
+    """A seeding change makes `bench --compare` refuse the pair; the summary still prints both, with both counts."""
+    script = Path(__file__).resolve().parents[1] / "solvers" / "cpp" / "bench" / "interleaved_summary.py"
+    (tmp_path / "json").mkdir()
+    for n, (base, new) in enumerate([(10.0, 11.0), (12.0, 13.0)], start=1):
+        _native_run(tmp_path / "json" / f"dense_blob_t1.base.{n}.json", 117649, base)
+        _native_run(tmp_path / "json" / f"dense_blob_t1.new.{n}.json", 120050, new)
+    done = subprocess.run([sys.executable, str(script), str(tmp_path), "aaa", "bbb", "dense_blob_t1"],
+                          check=False, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "particles: base 117649, new 120050" in done.stdout
+    assert "11.0" in done.stdout and "12.0" in done.stdout  # both builds' medians of the run medians

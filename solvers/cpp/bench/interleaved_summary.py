@@ -88,9 +88,10 @@ def main() -> int:
         print(f"\n== {scene}: run medians (ms) base {pooled['base']['run_medians_ms']}, "
               f"new {pooled['new']['run_medians_ms']}")
         base_path, new_path = (os.path.join(out, f"{scene}.{label}.json") for label in ("base", "new"))
-        if command and subprocess.run([*command, "bench", "--compare", base_path, new_path]).returncode == 0:
+        compare = [*command, "bench", "--compare", base_path, new_path] if command else None
+        if compare and subprocess.run(compare, check=False).returncode == 0:
             continue
-        if command:  # refused: the builds seed different particle counts (a seeding change), say so and go on
+        if pooled["base"]["particles"] != pooled["new"]["particles"]:  # a seeding change: compare refuses
             print(f"  particles: base {pooled['base']['particles']}, new {pooled['new']['particles']}; "
                   "the ratios below compare different scenes (per particle: divide by the count ratio "
                   f"{pooled['new']['particles'] / pooled['base']['particles']:.4f})")
