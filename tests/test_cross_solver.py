@@ -179,3 +179,29 @@ def test_warm_started_pressure_agrees_and_saves_iterations_in_both_solvers(varia
         cold = pressure_iterations(solver, 10)
         assert warm[solver.name][0] == cold[0], (solver.name, warm[solver.name], cold)
         assert sum(warm[solver.name]) < sum(cold), (solver.name, warm[solver.name], cold)
+
+
+#: The pressure and density-correction CGs preconditioned by MIC(0) on two fixed y bands.
+BLOCKS = ["pressure.preconditioner=mic0_blocks", "density_correction.preconditioner=mic0_blocks"]
+BLOCK_VARIANTS = {
+    "blob_correction_always": ("small_dense_blob", PIC_EULER + ["density_correction.mode=always"]),
+    "dam_break_flip_rk2": ("small_dam_break", ["transfer.scheme=flip", "advection=rk2"] + TIGHT),
+}
+
+
+def solve_iterations(solver, steps: int) -> list[tuple[int, int]]:
+    return [(row["pressure_iterations"], row["dc_iterations"]) for row in (solver.step() for _ in range(steps))]
+
+
+@pytest.mark.parametrize("variant", sorted(BLOCK_VARIANTS))
+def test_mic0_blocks_takes_the_same_iterations_in_both_solvers(variant):
+    """With mic0_blocks both solvers take the same pressure and density-correction iterations
+    step by step (the same preconditioner) and agree as with mic0; the iterations differ from
+    mic0's in some step (the preconditioner is another one)."""
+    scene, overrides = BLOCK_VARIANTS[variant]
+    case, cpp, python = both_solvers(scene, overrides + BLOCKS)
+    blocks = {s.name: solve_iterations(s, 10) for s in (cpp, python)}
+    assert blocks["cpp"] == blocks["python"]
+    assert_states_agree(case, cpp, python)
+    _, cpp_mic0, _ = both_solvers(scene, overrides)
+    assert solve_iterations(cpp_mic0, 10) != blocks["cpp"]

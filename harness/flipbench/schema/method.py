@@ -28,8 +28,12 @@ class Solve(Strict):
     max_iterations: Annotated[int, Field(strict=True, ge=1, le=100000)] = Field(
         1000, description="CG iteration cap [-]."
     )
-    preconditioner: Literal["mic0", "ic0", "none"] = Field(
-        "mic0", description="Incomplete-Cholesky preconditioner of the CG solve."
+    preconditioner: Literal["mic0", "ic0", "none", "mic0_blocks"] = Field(
+        "mic0",
+        description="Incomplete-Cholesky preconditioner of the CG solve. mic0_blocks: MIC(0) of the "
+        "matrix with the y-couplings across one fixed row boundary (where the unknowns summed over the "
+        "planes reach half) left out, a block-diagonal preconditioner over two y bands whose sweeps two "
+        "threads run without waiting for each other (docs/method.md stage 5); same matrix, other iterates.",
     )
 
 

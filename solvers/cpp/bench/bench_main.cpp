@@ -4,7 +4,7 @@
 // equivalent that runs the real YAML case through the nanobind module.
 //
 //   flipcore_bench [dense_blob|dam_break_3d] [--steps N] [--warmup W] [--threads T] [--refine R]
-//                  [--json FILE] [--cold-pressure] [--multigrid]
+//                  [--json FILE] [--cold-pressure] [--multigrid] [--preconditioner P]
 //   flipcore_bench triad [--threads T]
 //
 // --json FILE writes the result in the shape of `flipbench bench --json`
@@ -14,7 +14,8 @@
 // particles (equal checksums: bit-identical steps). Each pressure solve starts
 // from the previous step's pressure (Config::pressure_warm_start, on as in the
 // cases); --cold-pressure starts it from zero (--warm-pressure, the default, is
-// still accepted).
+// still accepted). --preconditioner P (mic0, mic0_blocks, ic0, none) sets the
+// pressure and density-correction solves' preconditioner (default mic0).
 //
 // `triad` measures the machine's memory bandwidth as STREAM does (a = b + s c
 // on three float64 arrays, 24 bytes per element, best of 10 passes; 256 MiB
@@ -27,6 +28,7 @@
 #include <cstdint>
 #include <cstring>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -236,6 +238,7 @@ int main(int argc, char** argv) {
   std::string json;
   bool warm_pressure = Config{}.pressure_warm_start;  // on, as the case key's default
   bool multigrid = false;      // SolveSettings::multigrid of the pressure
+  std::string preconditioner = "mic0";  // of the pressure and density-correction solves
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     const bool has_value = i + 1 < argc;
@@ -247,10 +250,12 @@ int main(int argc, char** argv) {
     else if (arg == "--warm-pressure") warm_pressure = true;
     else if (arg == "--cold-pressure") warm_pressure = false;
     else if (arg == "--multigrid") multigrid = true;
+    else if (arg == "--preconditioner" && has_value) preconditioner = argv[++i];
     else if (arg == "dense_blob" || arg == "dam_break_3d" || arg == "triad") scene = arg;
     else {
       std::fprintf(stderr, "usage: flipcore_bench [dense_blob|dam_break_3d|triad] [--steps N] [--warmup W] "
-                           "[--threads T] [--refine R] [--json FILE] [--cold-pressure] [--multigrid]\n");
+                           "[--threads T] [--refine R] [--json FILE] [--cold-pressure] [--multigrid] "
+                           "[--preconditioner mic0|mic0_blocks|ic0|none]\n");
       return 2;
     }
   }
@@ -262,19 +267,27 @@ int main(int argc, char** argv) {
   Scene s = scene == "dense_blob" ? dense_blob() : dam_break_3d(refine);
   s.config.pressure_warm_start = warm_pressure;
   s.config.pressure.multigrid = multigrid;
+  try {
+    s.config.pressure.preconditioner = s.config.density_correction.solve.preconditioner =
+        parse_preconditioner(preconditioner);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "flipcore_bench: --preconditioner: %s\n", e.what());
+    return 2;
+  }
   Solver solver(s.config, s.positions.data(), s.velocities.data(), s.positions.size() / 3, threads);
   for (int n = 0; n < warmup; ++n) solver.step();
   FLIPBENCH_ZERO_PROFILE();
   std::vector<double> total;
   std::vector<std::vector<double>> stage(kStageCount);
   int dc_runs = 0;
-  long pressure_iterations = 0;
+  long pressure_iterations = 0, dc_iterations = 0;
   double worst_residual = 0.0;
   for (int n = 0; n < steps; ++n) {
     const StepStats& st = solver.step();
     total.push_back(st.total_ns * 1e-6);
     dc_runs += st.dc_triggered;
     pressure_iterations += st.pressure_iterations;
+    dc_iterations += st.dc_iterations;
     worst_residual = std::max(worst_residual, st.pressure_residual);
     for (int k = 0; k < kStageCount; ++k)
       if (st.stage_ran[k]) stage[k].push_back(st.stage_ns[k] * 1e-6);
@@ -287,8 +300,10 @@ int main(int argc, char** argv) {
               dc_runs);
   for (int k = 0; k < kStageCount; ++k)
     if (!stage[k].empty()) std::printf("  %-20s %8.3f ms\n", stage_name(static_cast<Stage>(k)), median(stage[k]));
-  std::printf("pressure CG: %.2f iterations per step (mean), worst relative residual %.3g\n",
-              double(pressure_iterations) / steps, worst_residual);
+  std::printf("pressure CG (%s): %.2f iterations per step (mean), worst relative residual %.3g\n",
+              preconditioner.c_str(), double(pressure_iterations) / steps, worst_residual);
+  std::printf("density-correction CG: %.2f iterations per run (mean)\n",
+              dc_runs > 0 ? double(dc_iterations) / dc_runs : 0.0);
   std::printf("particle checksum %016llx\n", static_cast<unsigned long long>(particle_checksum(solver.state())));
   if (!json.empty() && !write_json(json, scene, s.positions.size() / 3, threads, total, stage, dc_runs)) {
     std::fprintf(stderr, "flipcore_bench: cannot write %s\n", json.c_str());

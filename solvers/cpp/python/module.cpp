@@ -141,7 +141,10 @@ Config config_from_dict(const nb::dict& d) {
 }
 
 const char* name_of(Preconditioner p) {
-  return p == Preconditioner::mic0 ? "mic0" : p == Preconditioner::ic0 ? "ic0" : "none";
+  return p == Preconditioner::mic0          ? "mic0"
+         : p == Preconditioner::ic0         ? "ic0"
+         : p == Preconditioner::mic0_blocks ? "mic0_blocks"
+                                            : "none";
 }
 
 nb::dict solve_dict(const SolveSettings& s) {

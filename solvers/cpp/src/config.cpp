@@ -83,7 +83,8 @@ FLIPCORE_PARSE(Transfer, parse_transfer, {"pic", Transfer::pic}, {"flip", Transf
                {"apic", Transfer::apic})
 FLIPCORE_PARSE(Advection, parse_advection, {"euler", Advection::euler}, {"rk2", Advection::rk2})
 FLIPCORE_PARSE(Preconditioner, parse_preconditioner, {"mic0", Preconditioner::mic0},
-               {"ic0", Preconditioner::ic0}, {"none", Preconditioner::none})
+               {"ic0", Preconditioner::ic0}, {"none", Preconditioner::none},
+               {"mic0_blocks", Preconditioner::mic0_blocks})
 FLIPCORE_PARSE(DensityMode, parse_density_mode, {"off", DensityMode::off},
                {"always", DensityMode::always}, {"adaptive", DensityMode::adaptive})
 FLIPCORE_PARSE(DensityScope, parse_density_scope, {"global", DensityScope::global},

@@ -17,7 +17,9 @@ constexpr double kMicSafety = 0.25;  // sigma: fall back to the plain diagonal b
 // application is read by the update of a stage before its sweep overwrites it).
 // Inlined into precondition_part, so that its target clones (dispatch.hpp)
 // compile the sweeps and the update loop for their CPU.
-template <bool Update>
+// CutY (mic0_blocks, the rows next to the band boundary): the -y coupling
+// (forward) or +y coupling (backward) counts as absent.
+template <bool Update, bool CutY = false>
 [[gnu::always_inline]] inline void forward_sweep_impl(PoissonWorkspace& ws, std::size_t begin, std::size_t end, CgUpdate u) {
   const std::int32_t* nb = ws.neighbours.data();
   const double* precon = ws.precon.data();
@@ -26,16 +28,19 @@ template <bool Update>
   double* w = ws.w.data();
   for (std::size_t i = begin; i < end; ++i) {
     const std::int32_t* k = nb + 6 * i;
-    w[i] = (r[i] + precon[k[0]] * w[k[0]] + precon[k[2]] * w[k[2]] + precon[k[4]] * w[k[4]]) * precon[i];
+    if (CutY) w[i] = (r[i] + precon[k[0]] * w[k[0]] + precon[k[4]] * w[k[4]]) * precon[i];
+    else w[i] = (r[i] + precon[k[0]] * w[k[0]] + precon[k[2]] * w[k[2]] + precon[k[4]] * w[k[4]]) * precon[i];
   }
 }
 
+template <bool CutY = false>
 [[gnu::always_inline]] inline void forward_sweep(PoissonWorkspace& ws, std::size_t begin, std::size_t end,
                                                  const CgUpdate* update) {
-  if (update) forward_sweep_impl<true>(ws, begin, end, *update);
-  else forward_sweep_impl<false>(ws, begin, end, CgUpdate{});
+  if (update) forward_sweep_impl<true, CutY>(ws, begin, end, *update);
+  else forward_sweep_impl<false, CutY>(ws, begin, end, CgUpdate{});
 }
 
+template <bool CutY = false>
 [[gnu::always_inline]] inline void backward_sweep(PoissonWorkspace& ws, std::size_t begin, std::size_t end) {
   const std::int32_t* nb = ws.neighbours.data();
   const double* precon = ws.precon.data();
@@ -43,8 +48,23 @@ template <bool Update>
   double* z = ws.z.data();
   for (std::size_t i = end; i-- > begin;) {
     const std::int32_t* k = nb + 6 * i;
-    z[i] = (q[i] + precon[i] * (z[k[1]] + z[k[3]] + z[k[5]])) * precon[i];
+    if (CutY) z[i] = (q[i] + precon[i] * (z[k[1]] + z[k[5]])) * precon[i];
+    else z[i] = (q[i] + precon[i] * (z[k[1]] + z[k[3]] + z[k[5]])) * precon[i];
   }
+}
+
+// Compact index of the first unknown at or after box row `j` of plane `k`.
+std::uint32_t row_start(const PoissonWorkspace& ws, int k, int j) {
+  const std::size_t row = std::size_t(ws.dims.nx), plane = row * std::size_t(ws.dims.ny);
+  const std::uint32_t first = std::uint32_t(plane * std::size_t(k) + row * std::size_t(j));
+  return std::uint32_t(std::lower_bound(ws.cells.begin(), ws.cells.end(), first) - ws.cells.begin());
+}
+
+// ws.row_unknowns: the unknowns per y row, summed over the planes.
+void count_rows(PoissonWorkspace& ws) {
+  const std::size_t nx = std::size_t(ws.dims.nx), ny = std::size_t(ws.dims.ny);
+  ws.row_unknowns.assign(ny, 0);
+  for (const std::uint32_t c : ws.cells) ++ws.row_unknowns[(c / nx) % ny];
 }
 
 // Spins (then yields: the machine may be shared) until `counter` reaches `target`.
@@ -55,17 +75,24 @@ void wait_for(const std::atomic<long>& counter, long target) {
 
 }  // namespace
 
-void build_incomplete_cholesky(PoissonWorkspace& ws, double tau) {
+void build_incomplete_cholesky(PoissonWorkspace& ws, double tau, int split_row) {
   const std::size_t count = ws.cells.size();
+  const std::size_t nx = std::size_t(ws.dims.nx), ny = std::size_t(ws.dims.ny);
   for (std::size_t i = 0; i < count; ++i) {
     double e = ws.diagonal[i];
+    const int row = split_row >= 0 ? int((ws.cells[i] / nx) % ny) : -1;
+    const bool cut_below = split_row >= 0 && row == split_row;     // i's -y coupling
+    const bool cut_above = split_row >= 0 && row == split_row - 1;  // +y couplings of i's row
     for (int a = 0; a < 3; ++a) {
       const std::int32_t n = ws.neighbours[6 * i + 2 * a];
-      if (std::size_t(n) == count) continue;
+      if (std::size_t(n) == count || (a == 1 && cut_below)) continue;
       const double pn2 = ws.precon[std::size_t(n)] * ws.precon[std::size_t(n)];
-      int others = 0;  // couplings of n towards its upper neighbours along the other axes
+      // Couplings of n towards its upper neighbours along the other axes; n
+      // (the -x or -z neighbour) is in i's row, so its +y coupling is cut
+      // when i's is.
+      int others = 0;
       for (int b = 0; b < 3; ++b)
-        if (b != a && ws.coupled(std::size_t(n), b, 1)) ++others;
+        if (b != a && ws.coupled(std::size_t(n), b, 1) && !(b == 1 && cut_above)) ++others;
       e -= pn2 * (1.0 + tau * others);
     }
     if (e < kMicSafety * ws.diagonal[i]) e = ws.diagonal[i];
@@ -84,8 +111,7 @@ void plan_sweeps(PoissonWorkspace& ws, int parts) {
   ws.part_rows.assign(std::size_t(parts) + 1, d.ny);
   ws.part_rows[0] = 0;
   // Unknowns per y row, summed over the planes, then cut at the cumulative quantiles.
-  ws.row_unknowns.assign(std::size_t(d.ny), 0);
-  for (std::size_t n = 0; n < m; ++n) ++ws.row_unknowns[(ws.cells[n] / std::size_t(d.nx)) % std::size_t(d.ny)];
+  count_rows(ws);
   double running = 0.0;
   int part = 1;
   for (int j = 0; j < d.ny && part < parts; ++j) {
@@ -93,13 +119,9 @@ void plan_sweeps(PoissonWorkspace& ws, int parts) {
     while (part < parts && running >= double(m) * part / parts) ws.part_rows[std::size_t(part++)] = j + 1;
   }
   ws.sweep_bounds.resize(std::size_t(d.nz) * parts + 1);
-  const std::size_t row = std::size_t(d.nx), plane = row * std::size_t(d.ny);
   for (int k = 0; k < d.nz; ++k)
-    for (int t = 0; t < parts; ++t) {
-      const std::uint32_t first = std::uint32_t(plane * k + row * std::size_t(ws.part_rows[std::size_t(t)]));
-      ws.sweep_bounds[std::size_t(k) * parts + t] =
-          std::uint32_t(std::lower_bound(ws.cells.begin(), ws.cells.end(), first) - ws.cells.begin());
-    }
+    for (int t = 0; t < parts; ++t)
+      ws.sweep_bounds[std::size_t(k) * parts + t] = row_start(ws, k, ws.part_rows[std::size_t(t)]);
   ws.sweep_bounds.back() = std::uint32_t(m);
   if (ws.progress_parts != parts) {
     ws.progress.reset(new PoissonWorkspace::Progress[std::size_t(2 * parts)]);
@@ -127,6 +149,66 @@ FLIPBENCH_KERNEL void precondition_part(PoissonWorkspace& ws, int t, int parts, 
     const std::size_t at = std::size_t(k) * parts + t;
     backward_sweep(ws, bound[at], bound[at + 1]);
     backward.store(done_before + (nz - k), std::memory_order_release);
+  }
+}
+
+int plan_blocks(PoissonWorkspace& ws) {
+  const Dims& d = ws.dims;
+  const double half = 0.5 * double(ws.cells.size());
+  count_rows(ws);
+  int split = d.ny;
+  double running = 0.0;
+  for (int j = 0; j < d.ny; ++j) {
+    running += ws.row_unknowns[std::size_t(j)];
+    if (running >= half) {
+      split = j + 1;
+      break;
+    }
+  }
+  // Per plane: its first unknown, then the first of rows split - 1, split and
+  // split + 1 (clamped to the plane); the next plane's first closes the list.
+  ws.block_bounds.resize(4 * std::size_t(d.nz) + 1);
+  for (int k = 0; k < d.nz; ++k) {
+    std::uint32_t* b = ws.block_bounds.data() + 4 * std::size_t(k);
+    b[0] = row_start(ws, k, 0);
+    b[1] = row_start(ws, k, std::max(split - 1, 0));
+    b[2] = row_start(ws, k, split);
+    b[3] = row_start(ws, k, std::min(split + 1, d.ny));
+  }
+  ws.block_bounds.back() = std::uint32_t(ws.cells.size());
+  return split;
+}
+
+namespace {
+
+// Band 0 is rows [0, split) of every plane, band 1 rows [split, ny); each
+// sweeps its planes in order, with the coupling across the boundary cut.
+[[gnu::always_inline]] inline void sweep_band(PoissonWorkspace& ws, int band, const CgUpdate* update) {
+  const std::uint32_t* b = ws.block_bounds.data();
+  const int nz = ws.dims.nz;
+  if (band == 0) {
+    for (int k = 0; k < nz; ++k) forward_sweep(ws, b[4 * k], b[4 * k + 2], update);
+    for (int k = nz; k-- > 0;) {
+      backward_sweep<true>(ws, b[4 * k + 1], b[4 * k + 2]);
+      backward_sweep(ws, b[4 * k], b[4 * k + 1]);
+    }
+  } else {
+    for (int k = 0; k < nz; ++k) {
+      forward_sweep<true>(ws, b[4 * k + 2], b[4 * k + 3], update);
+      forward_sweep(ws, b[4 * k + 3], b[4 * k + 4], update);
+    }
+    for (int k = nz; k-- > 0;) backward_sweep(ws, b[4 * k + 2], b[4 * k + 4]);
+  }
+}
+
+}  // namespace
+
+FLIPBENCH_KERNEL void precondition_blocks(PoissonWorkspace& ws, int t, int parts, const CgUpdate* update) {
+  if (parts == 1) {
+    sweep_band(ws, 0, update);
+    sweep_band(ws, 1, update);
+  } else if (t < 2) {
+    sweep_band(ws, t, update);
   }
 }
 

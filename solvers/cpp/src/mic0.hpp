@@ -11,8 +11,17 @@ namespace flipcore {
 constexpr double kMicTau = 0.97;  // docs/method.md (0: plain IC(0))
 
 // ws.precon = 1 / sqrt(e) of the modified incomplete Cholesky factor with
-// modification tau (0: IC(0)).
-void build_incomplete_cholesky(PoissonWorkspace& ws, double tau);
+// modification tau (0: IC(0)). `split_row` >= 0 (mic0_blocks): the
+// y-couplings between rows split_row - 1 and split_row count as absent, so the
+// factor is block-diagonal over the two y bands (the matrix is unchanged).
+void build_incomplete_cholesky(PoissonWorkspace& ws, double tau, int split_row = -1);
+
+// mic0_blocks: the first y row of the second band, where the unknowns summed
+// over the planes reach half (the quantile rule of plan_sweeps for 2 parts,
+// from the system alone, never from the thread count), and each plane's
+// compact bounds of the rows around it (ws.block_bounds). Once per solve,
+// before build_incomplete_cholesky.
+int plan_blocks(PoissonWorkspace& ws);
 
 // The sweep pipeline of `parts` threads; once per solve, before the first
 // precondition_part.
@@ -53,5 +62,11 @@ struct CgUpdate {
 // loader-resolved symbol (with the attribute GCC would reference the clones,
 // which are local to mic0.cpp).
 void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep, const CgUpdate* update);
+
+// The mic0_blocks application on thread t of `parts`: the two bands are
+// independent, so thread 0 sweeps band 0 and thread 1 band 1 (forward then
+// backward) without waiting; one thread sweeps band 0, then band 1; threads
+// beyond the second have nothing to sweep. Same bits on any team.
+void precondition_blocks(PoissonWorkspace& ws, int t, int parts, const CgUpdate* update);
 
 }  // namespace flipcore

@@ -61,7 +61,7 @@ std::size_t capacity_bytes(const std::vector<T>& v) {
 std::size_t memory_bytes(const PoissonWorkspace& ws) {
   std::size_t total = capacity_bytes(ws.open) + capacity_bytes(ws.unknown) + capacity_bytes(ws.cells) +
                       capacity_bytes(ws.compact) + capacity_bytes(ws.neighbours) + capacity_bytes(ws.part_rows) +
-                      capacity_bytes(ws.row_unknowns) + capacity_bytes(ws.sweep_bounds) +
+                      capacity_bytes(ws.row_unknowns) + capacity_bytes(ws.sweep_bounds) + capacity_bytes(ws.block_bounds) +
                       std::size_t(2 * ws.progress_parts) * sizeof(PoissonWorkspace::Progress);
   for (const std::vector<double>* v : {&ws.x, &ws.b, &ws.diagonal, &ws.precon, &ws.xc, &ws.bc, &ws.r, &ws.z, &ws.s,
                                        &ws.q, &ws.w, &ws.partial[0], &ws.partial[1], &ws.partial[2]})
@@ -185,6 +185,7 @@ FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& se
   const std::size_t m = ws.cells.size();
   const bool multigrid = settings.multigrid;
   const bool precondition = !multigrid && settings.preconditioner != Preconditioner::none;
+  const bool banded = !multigrid && settings.preconditioner == Preconditioner::mic0_blocks;
   const Range own = share(m, t, parts);
   const std::int32_t* nb = ws.neighbours.data();
   double *r = ws.r.data(), *z = ws.z.data(), *s = ws.s.data(), *q = ws.q.data(), *w = ws.w.data();
@@ -196,6 +197,8 @@ FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& se
       if (update) apply_cg_update(ws, *update, own.begin, own.end);
       barrier.wait();
       ws.multigrid->apply(ws, t, barrier);
+    } else if (banded) {
+      precondition_blocks(ws, t, parts, update);
     } else if (precondition) {
       precondition_part(ws, t, parts, sweep++, update);
     } else {
@@ -323,9 +326,12 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
   if (settings.multigrid) {
     if (!ws.multigrid) ws.multigrid = std::make_unique<Multigrid>();
     ws.multigrid->build(ws);
+  } else if (settings.preconditioner == Preconditioner::mic0_blocks) {
+    build_incomplete_cholesky(ws, kMicTau, plan_blocks(ws));
   } else if (settings.preconditioner != Preconditioner::none) {
     build_incomplete_cholesky(ws, settings.preconditioner == Preconditioner::mic0 ? kMicTau : 0.0);
   }
+  const bool pipelined = settings.multigrid || settings.preconditioner != Preconditioner::mic0_blocks;
   for (std::vector<double>& p : ws.partial) p.resize(std::max(p.size(), block_count(m)));
   const double target = settings.tolerance * b_norm;
   SpinBarrier barrier;
@@ -338,7 +344,7 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
 #endif
 #pragma omp single
     {
-      plan_sweeps(ws, parts);
+      if (pipelined) plan_sweeps(ws, parts);
       barrier.set_parts(parts);
     }
     const int iterations = cg_iterations(ws, settings, target, result.warm, t, parts, barrier);

@@ -49,6 +49,8 @@ struct PoissonWorkspace {
   std::vector<int> part_rows;
   std::vector<std::uint32_t> row_unknowns;
   std::vector<std::uint32_t> sweep_bounds;
+  // mic0_blocks: per z plane, the compact bounds of the band rows (mic0.cpp plan_blocks).
+  std::vector<std::uint32_t> block_bounds;
   std::vector<double> partial[3];
   struct alignas(64) Progress {
     std::atomic<long> planes{0};

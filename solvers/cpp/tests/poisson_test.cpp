@@ -8,6 +8,7 @@
 #include <memory>
 #include <vector>
 
+#include "mic0.hpp"
 #include "multigrid.hpp"
 #include "poisson.hpp"
 #include "spin_barrier.hpp"
@@ -94,7 +95,55 @@ TEST_P(PoissonSolve, ReachesTheToleranceWithTheSameBitsOnOneAndTwoThreads) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Preconditioners, PoissonSolve,
-                         testing::Values(Preconditioner::mic0, Preconditioner::ic0, Preconditioner::none));
+                         testing::Values(Preconditioner::mic0, Preconditioner::ic0, Preconditioner::none,
+                                         Preconditioner::mic0_blocks));
+
+// mic0_blocks on a 10 x 8 x 6 box: the split row is where the unknowns summed
+// over the planes reach half; M^-1 (every column, one thread) is symmetric,
+// positive on probe vectors, and block-diagonal: nothing couples a row below
+// the split with one at or above it.
+TEST(Mic0Blocks, IsSymmetricPositiveDefiniteAndBlockDiagonal) {
+  PoissonWorkspace ws;
+  const Dims d{10, 8, 6};
+  fill_walled_box(ws, d, 1, 5, 99u, 0.0);
+  const int split = plan_blocks(ws);
+  const std::size_t m = ws.cells.size();
+  std::size_t below = 0, through = 0;
+  for (int j = 0; j < d.ny; ++j) {
+    if (j < split - 1) below += ws.row_unknowns[std::size_t(j)];
+    if (j < split) through += ws.row_unknowns[std::size_t(j)];
+  }
+  EXPECT_LT(2 * below, m);
+  EXPECT_GE(2 * through, m);
+  build_incomplete_cholesky(ws, kMicTau, split);
+  std::vector<std::vector<double>> column(m);
+  for (std::size_t c = 0; c < m; ++c) {
+    std::fill(ws.r.begin(), ws.r.end(), 0.0);
+    ws.r[c] = 1.0;
+    precondition_blocks(ws, 0, 1, nullptr);
+    column[c].assign(ws.z.begin(), ws.z.begin() + std::ptrdiff_t(m));
+  }
+  auto row_of = [&](std::size_t n) { return int((ws.cells[n] / std::size_t(d.nx)) % std::size_t(d.ny)); };
+  for (std::size_t i = 0; i < m; ++i) {
+    EXPECT_GT(column[i][i], 0.0);
+    for (std::size_t j = 0; j < i; ++j) {
+      const bool across = (row_of(i) < split) != (row_of(j) < split);
+      EXPECT_NEAR(column[i][j], column[j][i], 1e-13 * std::max(1.0, std::abs(column[i][j])));
+      if (across) {
+        EXPECT_EQ(column[i][j], 0.0);
+      }
+    }
+  }
+  for (std::uint32_t seed : {1u, 2u, 3u}) {
+    std::vector<double> v(m), mv(m, 0.0);
+    for (std::size_t i = 0; i < m; ++i) v[i] = std::sin(double(seed) * 0.77 * double(i + 1));
+    for (std::size_t c = 0; c < m; ++c)
+      for (std::size_t i = 0; i < m; ++i) mv[i] += column[c][i] * v[c];
+    double vmv = 0.0;
+    for (std::size_t i = 0; i < m; ++i) vmv += v[i] * mv[i];
+    EXPECT_GT(vmv, 0.0);
+  }
+}
 
 // Started from twice the solution, the A-norm scaling recovers the solution:
 // no iteration is needed; from a rough guess, fewer than from zero; either

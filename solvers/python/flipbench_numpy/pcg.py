@@ -14,6 +14,12 @@ recurrence along that order; each cell depends only on its -x, -y, -z
 neighbours, so it is computed one hyperplane i+j+k = s at a time. The
 triangular solves use SuperLU on the (already triangular) factor with the
 natural ordering, which does no fill-in and no pivoting.
+
+"mic0_blocks": MIC(0) of the matrix with the y-couplings between rows
+j_b - 1 and j_b removed (`split_blocks`), a block-diagonal preconditioner over
+two y bands whose sweeps the C++ solver runs on two threads without handover;
+j_b is the first row at which the unknowns summed over the planes reach half.
+The matrix of the CG itself is unchanged.
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ import scipy.sparse.linalg as spla
 
 from .grid import flat_index, flatten
 
-MIC_TAU = {"mic0": 0.97, "ic0": 0.0}
+MIC_TAU = {"mic0": 0.97, "ic0": 0.0, "mic0_blocks": 0.97}
 MIC_SAFETY = 0.25
 
 
@@ -127,10 +133,29 @@ def mic0_inverse_diagonal(matrix: StencilMatrix, tau: float) -> np.ndarray:
     return precon[:size]
 
 
+def block_split_row(unknown: np.ndarray) -> int:
+    """j_b of "mic0_blocks": the first y row at which the cumulative unknown
+    count over all planes reaches half, plus one (the C++ plan_blocks)."""
+    running = np.cumsum(np.count_nonzero(unknown, axis=(0, 2)))
+    return int(np.argmax(running >= 0.5 * running[-1])) + 1
+
+
+def split_blocks(matrix: StencilMatrix) -> StencilMatrix:
+    """The matrix with its y-couplings between rows j_b - 1 and j_b set to 0
+    (the diagonal kept): what "mic0_blocks" factors."""
+    off_y = matrix.off[1].copy()
+    off_y[:, block_split_row(matrix.unknown) - 1, :] = 0.0
+    return StencilMatrix(matrix.unknown, matrix.diag, (matrix.off[0], off_y, matrix.off[2]))
+
+
 def make_preconditioner(matrix: StencilMatrix, csr: sp.csr_matrix, cells: np.ndarray, kind: str):
-    """z = M^-1 r for M = L L^T, L = F E^-1 + E (F the strict lower part of A)."""
+    """z = M^-1 r for M = L L^T, L = F E^-1 + E (F the strict lower part of A,
+    or of `split_blocks(A)` for "mic0_blocks")."""
     if kind == "none" or csr.shape[0] == 0:
         return lambda r: r
+    if kind == "mic0_blocks":
+        matrix = split_blocks(matrix)
+        csr = matrix.to_csr(cells)
     precon = mic0_inverse_diagonal(matrix, MIC_TAU[kind])[cells]
     factor = sp.tril(csr, k=-1, format="csc") @ sp.diags(precon) + sp.diags(1.0 / precon)
     lu = spla.splu(sp.csc_matrix(factor), permc_spec="NATURAL", diag_pivot_thresh=0.0)

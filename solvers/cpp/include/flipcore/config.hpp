@@ -13,7 +13,9 @@ namespace flipcore {
 
 enum class Transfer { pic, flip, apic };
 enum class Advection { euler, rk2 };
-enum class Preconditioner { mic0, ic0, none };
+// mic0_blocks: MIC(0) on two fixed y bands (mic0.cpp), whose sweeps need no
+// handover between threads.
+enum class Preconditioner { mic0, ic0, none, mic0_blocks };
 enum class DensityMode { off, always, adaptive };
 enum class DensityScope { global, local };
 enum class DensitySides { compress_only, two_sided };
