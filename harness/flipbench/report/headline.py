@@ -137,7 +137,7 @@ def surprising_notes(results: list[ThresholdResult]) -> list[str]:
             start = first.sampled.samples[0].row.get("volume_error", math.nan) + 1.0
             notes.append(f"{result.case_name} ({result.spec.solver}) is seeded at {packed:g} times rest density "
                          f"(its case file); at t = 0 its liquid measures {start:.3f} of its rest volume "
-                         f"(1/{1 / start:.2f}: the seeding lattice rounds the packing). As the packed blob "
+                         f"(1/{1 / start:.2f}, its mean density over the filled cells). As the packed blob "
                          f"relaxes towards rest density, faster where the density correction pushes it apart, "
                          f"its measured volume grows towards the rest volume: max |volume drift| (against "
                          f"t = 0) {shown}. This is the initial packing resolving, not liquid being created: "

@@ -33,7 +33,9 @@ class Solve(Strict):
         description="Incomplete-Cholesky preconditioner of the CG solve. mic0_blocks: MIC(0) of the "
         "matrix with the y-couplings across one fixed row boundary (where the unknowns summed over the "
         "planes reach half) left out, a block-diagonal preconditioner over two y bands whose sweeps two "
-        "threads run without waiting for each other (docs/method.md stage 5); same matrix, other iterates.",
+        "threads run without waiting for each other (docs/method.md stage 5); same matrix, other iterates. "
+        "Measured slower than mic0 on dense_blob at 1 and 2 threads (about 1.65x the iterations: "
+        "solvers/cpp/README.md, 'Blocked MIC(0)').",
     )
 
 
