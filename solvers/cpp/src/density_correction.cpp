@@ -3,6 +3,7 @@
 // by -grad q; velocities are left alone.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "dispatch.hpp"
 #include "flipcore/stages.hpp"
@@ -99,13 +100,16 @@ void load_listed_batch(const Particles& p, const std::vector<std::uint32_t>* onl
 }
 
 // Moves the particles only[first .. first + lanes) (without a list, [first,
-// first + lanes)) by -interp(grad q) and records each one's squared move.
-FLIPBENCH_KERNEL void displace_batch(State& s, const std::vector<std::uint32_t>* only, std::size_t first,
-                                     int lanes) {
+// first + lanes)) by -interp(grad q); returns the largest squared move of the
+// batch (NaN if any is), as float, the precision the moves are taken in.
+FLIPBENCH_KERNEL double displace_batch(State& s, const std::vector<std::uint32_t>* only, std::size_t first,
+                                       int lanes) {
   Particles& p = s.particles;
   alignas(32) float x[3][kBatch], dx[3][kBatch];
   load_listed_batch(p, only, first, lanes, x);
   sample_faces(s.dc->displacement, s.inv_h, s.cells, x, dx);
+  float largest = 0.0f;
+  bool not_a_number = false;
   for (int l = 0; l < lanes; ++l) {
     const std::size_t n = first + std::size_t(l);
     const std::size_t q = only ? (*only)[n] : n;
@@ -115,24 +119,45 @@ FLIPBENCH_KERNEL void displace_batch(State& s, const std::vector<std::uint32_t>*
       moved[a] = x[a][l] - dx[a][l];
       length2 += double(dx[a][l]) * dx[a][l];
     }
-    s.dc->move_length[n] = float(length2);
+    const float moved2 = float(length2);
+    largest = moved2 > largest ? moved2 : largest;
+    not_a_number = not_a_number || moved2 != moved2;
     keep_particle_inside(s, moved, nullptr);
     for (int a = 0; a < 3; ++a) p.pos(a)[q] = moved[a];
   }
+  return not_a_number ? std::numeric_limits<double>::quiet_NaN() : double(largest);
 }
+
+// Batches of one block of the largest-move reduction: 512 x kBatch = 4,096
+// particles, so a block's maximum is kept per block and the blocks' in order
+// (a maximum is the same in any order; the order only picks which NaN).
+constexpr std::size_t kBatchesPerBlock = kReductionBlock / kBatch;
 
 // Moves every particle (or those of `only`) by -interp(grad q), kBatch at a
 // time (stencil_batch.hpp: the same samples bit for bit); returns the largest
-// move [m] before the particles are kept inside.
+// move [m] before the particles are kept inside, taken batch by batch in the
+// same pass (a separate pass over a per-particle scratch cost a parallel
+// region and 0.2 ms per step on dense_blob).
 double displace_particles(State& s, const std::vector<std::uint32_t>* only) {
-  std::vector<float>& moved_by = s.dc->move_length;
   const std::size_t count = only ? only->size() : s.particles.count;
-  moved_by.resize(s.particles.count);  // sized once, whatever `only` holds
-  parallel_for((count + kBatch - 1) / kBatch, s.threads, [&](std::size_t b) {
-    const std::size_t first = b * kBatch;
-    displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first)));
-  }, kMinParallelItems / kBatch);
-  return std::sqrt(parallel_max(count, s.threads, [&](std::size_t n) { return double(moved_by[n]); }));
+  const std::size_t batches = (count + kBatch - 1) / kBatch;
+  const std::size_t blocks = (batches + kBatchesPerBlock - 1) / kBatchesPerBlock;
+  std::vector<double>& largest = reduction_scratch(blocks);
+  const long block_count = long(blocks);
+  const bool parallel = s.threads > 1 && batches >= kMinParallelItems / kBatch;
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (parallel)
+  for (long k = 0; k < block_count; ++k) {
+    double m = 0.0;
+    const std::size_t end = std::min(batches, std::size_t(k + 1) * kBatchesPerBlock);
+    for (std::size_t b = std::size_t(k) * kBatchesPerBlock; b < end; ++b) {
+      const std::size_t first = b * kBatch;
+      m = max_keeping_nan(m, displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first))));
+    }
+    largest[std::size_t(k)] = m;
+  }
+  double m = 0.0;
+  for (double block : largest) m = max_keeping_nan(m, block);
+  return std::sqrt(m);
 }
 
 // One pass: threshold, solve cells, resampling, density solve and moves, from

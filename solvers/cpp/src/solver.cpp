@@ -63,9 +63,9 @@ MemoryUse memory_use(const State& s) {
          bytes(s.face_flags[a].data) + bytes(s.face_valid[a].data);
   if (s.dc) {
     const DensityCorrectionBuffers& dc = *s.dc;
-    // Per particle: the move scratch, the local scope's particle list and the
-    // resampling rows and sub-cell order (reserved for a cell of every particle).
-    m.particle_bytes += bytes(dc.move_length) + bytes(dc.window_particles) + bytes(dc.resample_rows) +
+    // Per particle: the local scope's particle list and the resampling rows
+    // and sub-cell order (reserved for a cell of every particle).
+    m.particle_bytes += bytes(dc.window_particles) + bytes(dc.resample_rows) +
                         bytes(dc.resample_order);
     g += bytes(dc.solve_cell.data) + bytes(dc.triggered.data);
     for (const Field<float>& f : dc.displacement) g += bytes(f.data);

@@ -27,26 +27,27 @@ constexpr std::size_t kPrefixBlocks = 64;
 // The particles of histogram chunk c: [n c / chunks, n (c + 1) / chunks).
 std::size_t chunk_begin(std::size_t n, int c, int chunks) { return n * std::size_t(c) / std::size_t(chunks); }
 
+// The sort keys of particles [begin, end), in a loop of its own, which GCC
+// vectorises (float to int conversions and clamps, lane by lane).
+FLIPBENCH_KERNEL void chunk_keys(const float* x0, const float* x1, const float* x2, float inv_h, const SortKey key_of,
+                                 int n0, int n1, int n2, std::size_t begin, std::size_t end, std::uint32_t* key) {
+  for (std::size_t q = begin; q < end; ++q)
+    key[q] = key_of.of_key_coordinates(sort_cell_coordinate(x0[q], inv_h, n0), sort_cell_coordinate(x1[q], inv_h, n1),
+                                       sort_cell_coordinate(x2[q], inv_h, n2));
+}
+
 // Keys of chunk c's particles and their counts per key (the chunk's histogram row).
 void count_chunk(State& s, int c, int chunks) {
   const Particles& p = s.particles;
   const std::array<int, 3>& ax = s.sort.key_axes;
-  const int n0 = s.cells.extent(ax[0]), n1 = s.cells.extent(ax[1]), n2 = s.cells.extent(ax[2]);
-  const float* x0 = p.pos(ax[0]);
-  const float* x1 = p.pos(ax[1]);
-  const float* x2 = p.pos(ax[2]);
   const std::size_t keys = s.cells.size();
   std::uint32_t* key = s.sort.key.data();
   std::uint32_t* hist = s.sort.histogram.data() + std::size_t(c) * keys;
   std::fill(hist, hist + keys, 0u);
-  const float inv_h = s.inv_h;
-  const SortKey key_of(s);
-  for (std::size_t q = chunk_begin(p.count, c, chunks); q < chunk_begin(p.count, c + 1, chunks); ++q) {
-    const int c0 = sort_cell_coordinate(x0[q], inv_h, n0), c1 = sort_cell_coordinate(x1[q], inv_h, n1),
-              c2 = sort_cell_coordinate(x2[q], inv_h, n2);
-    key[q] = key_of.of_key_coordinates(c0, c1, c2);
-    ++hist[key[q]];
-  }
+  const std::size_t begin = chunk_begin(p.count, c, chunks), end = chunk_begin(p.count, c + 1, chunks);
+  chunk_keys(p.pos(ax[0]), p.pos(ax[1]), p.pos(ax[2]), s.inv_h, SortKey(s), s.cells.extent(ax[0]),
+             s.cells.extent(ax[1]), s.cells.extent(ax[2]), begin, end, key);
+  for (std::size_t q = begin; q < end; ++q) ++hist[key[q]];
 }
 
 // The largest squared speed of chunk c's particles (NaN if any is), in a

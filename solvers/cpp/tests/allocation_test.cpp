@@ -190,7 +190,7 @@ TEST(MemoryUse, CountsTheDensityCorrectionBuffersAndStaysWithin100BytesPerPartic
   const double n = double(scene.positions.size() / 3);
   const double plain_per_particle = double(plain.memory().particle_bytes) / n;
   const double corrected_per_particle = double(corrected.memory().particle_bytes) / n;
-  EXPECT_GE(corrected_per_particle - plain_per_particle, 16.0);
+  EXPECT_GE(corrected_per_particle - plain_per_particle, 12.0);  // list 4, rows 4, order >= 4
   EXPECT_LE(corrected_per_particle, 100.0);
 }
 

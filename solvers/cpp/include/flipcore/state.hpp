@@ -49,7 +49,6 @@ struct DensityCorrectionBuffers {
   Field<std::uint8_t> solve_cell;
   Field<std::uint8_t> triggered;
   FaceFields displacement;  // face gradient of q [m]
-  std::vector<float> move_length;  // scratch: squared correction move per particle [m^2]
   // Local scope (local_scope.cpp): dilation buffers and the particles it may move.
   std::array<Field<std::uint8_t>, 3> window_scratch;
   std::vector<std::uint32_t> window_particles;
