@@ -14,13 +14,8 @@
 namespace flipcore {
 namespace {
 
-// An under-dense cell touching air is left out in two_sided mode (Kugelstadt et
-// al.): its particles are not pulled in towards the liquid, so a free surface is
-// not sucked together; it then acts as air (q = 0).
-bool under_dense_surface_cell(const State& s, int i, int j, int k) {
-  const std::size_t c = s.cells.index(i, j, k);
-  if (!(s.density[c] < 1.0f)) return false;
-  const std::uint8_t open = open_neighbours(s, i, j, k);
+// Whether cell c reaches an AIR cell through one of its `open` neighbours.
+bool touches_air(const State& s, std::size_t c, std::uint8_t open) {
   for (int a = 0; a < 3; ++a)
     for (int up = 0; up < 2; ++up) {
       if (!(open & neighbour_bit(a, up))) continue;
@@ -28,31 +23,6 @@ bool under_dense_surface_cell(const State& s, int i, int j, int k) {
       if (s.cell_type[up ? c + st : c - st] == kAir) return true;
     }
   return false;
-}
-
-// Marks the solve cells and returns how many there are (before any pinning):
-// FLUID cells, less (two_sided) the under-dense ones that touch air; `local`
-// keeps only those near a triggered cell (local_scope.cpp).
-long select_solve_cells(State& s) {
-  std::vector<std::uint8_t>& solve = s.dc->solve_cell.data;
-  const DensityCorrectionSettings& dc = s.config.density_correction;
-  const bool two_sided = dc.sides == DensitySides::two_sided;
-  const Dims d = s.cells;
-  long count = 0;  // an integer sum: the same in any order
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(+ : count) \
-    if (worth_a_region(s.threads, s.particles.count))
-  for (int k = 0; k < d.nz; ++k)
-    for (int j = 0; j < d.ny; ++j)
-      for (int i = 0; i < d.nx; ++i) {
-        const std::size_t c = d.index(i, j, k);
-        bool in = s.cell_type[c] == kFluid;
-        if (in && two_sided) in = !under_dense_surface_cell(s, i, j, k);
-        solve[c] = in;
-        count += in;
-      }
-  if (dc.scope != DensityScope::local) return count;
-  restrict_to_local_window(s);
-  return long(std::count(solve.begin(), solve.end(), std::uint8_t{1}));
 }
 
 // The per-cell right-hand side h^2 * clamp(rho_i/rho0 - 1, -c, c) (two_sided)
@@ -64,23 +34,60 @@ double density_error(double ratio, const DensityCorrectionSettings& dc) {
   return std::min(std::max(excess, lower), dc.max_error);
 }
 
-// sum over non-solid neighbours of (q_i - q_n) = h^2 * density_error(rho_i/rho0).
-void assemble_density_system(State& s, PoissonWorkspace& ws) {
-  ws.reset(s.cells, 0.0);
-  const Dims d = s.cells;
-  const double h2 = s.h * s.h;
+// Solve cell c's equation: sum over its non-solid (`open`) neighbours of
+// (q_i - q_n) = h^2 * density_error(rho_i/rho0).
+void write_equation(const State& s, PoissonWorkspace& ws, std::size_t c, std::uint8_t open) {
+  ws.unknown[c] = 1;
+  ws.open[c] = open;
+  ws.b[c] = s.h * s.h * density_error(double(s.density[c]), s.config.density_correction);
+}
+
+// Marks the solve cells and returns how many there are (before any pinning):
+// FLUID cells, less (two_sided) the under-dense ones that touch air: such a
+// cell's particles are not pulled in towards the liquid (Kugelstadt et al.),
+// so a free surface is not sucked together; it acts as air (q = 0). With `ws`
+// (reset, the global scope) each solve cell's equation is written in the same
+// pass, which finds a cell's open neighbours once. Without it `local` keeps
+// only the cells near a triggered one (local_scope.cpp), and
+// assemble_density_system writes their equations. A grid loop: on one thread
+// below kMinParallelItems cells, where a region would cost more to wake
+// (tens of microseconds) than the loop takes.
+long select_solve_cells(State& s, PoissonWorkspace* ws) {
+  std::vector<std::uint8_t>& solve = s.dc->solve_cell.data;
   const DensityCorrectionSettings& dc = s.config.density_correction;
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (worth_a_region(s.threads, s.particles.count))
+  const bool two_sided = dc.sides == DensitySides::two_sided;
+  const Dims d = s.cells;
+  long count = 0;  // an integer sum: the same in any order
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(+ : count) \
+    if (worth_a_region(s.threads, d.size()))
   for (int k = 0; k < d.nz; ++k)
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
         const std::size_t c = d.index(i, j, k);
-        if (!s.dc->solve_cell[c]) continue;
-        ws.unknown[c] = 1;
-        ws.open[c] = open_neighbours(s, i, j, k);
-        ws.b[c] = h2 * density_error(double(s.density[c]), dc);
+        bool in = s.cell_type[c] == kFluid;
+        const bool under_dense = two_sided && s.density[c] < 1.0f;
+        const std::uint8_t open = in && (ws || under_dense) ? open_neighbours(s, i, j, k) : 0;
+        if (in && under_dense) in = !touches_air(s, c, open);
+        solve[c] = in;
+        count += in;
+        if (ws && in) write_equation(s, *ws, c, open);
       }
-  ws.finalize(s.threads);
+  if (dc.scope != DensityScope::local) return count;
+  restrict_to_local_window(s);
+  return long(std::count(solve.begin(), solve.end(), std::uint8_t{1}));
+}
+
+// The local scope's equations, on its restricted solve cells (a grid loop, as above).
+void assemble_density_system(State& s, PoissonWorkspace& ws) {
+  ws.reset(s.cells, 0.0);
+  const Dims d = s.cells;
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (worth_a_region(s.threads, d.size()))
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const std::size_t c = d.index(i, j, k);
+        if (s.dc->solve_cell[c]) write_equation(s, ws, c, open_neighbours(s, i, j, k));
+      }
 }
 
 // Loads the positions of particles only[first .. first + count) (or, without a
@@ -168,7 +175,13 @@ bool correct_density_once(State& s, bool first) {
   const DensityCorrectionSettings& dc = s.config.density_correction;
   const long over = mark_cells_over_threshold(s, s.dc->triggered);
   const bool triggered = dc.mode == DensityMode::always || (dc.mode == DensityMode::adaptive && over > 0);
-  const long solve_cells = triggered ? select_solve_cells(s) : 0;
+  const bool local = dc.scope == DensityScope::local;
+  long solve_cells = 0;
+  if (triggered) {
+    PoissonWorkspace& ws = poisson_workspace(s);
+    if (!local) ws.reset(s.cells, 0.0);  // the global scope's equations are written as its cells are selected
+    solve_cells = select_solve_cells(s, local ? nullptr : &ws);
+  }
   if (first) {  // the step's trigger and solve set are those of its first pass
     st.dc_cells_over = over;
     st.dc_triggered = triggered;
@@ -185,14 +198,14 @@ bool correct_density_once(State& s, bool first) {
     }
   }
   PoissonWorkspace& ws = poisson_workspace(s);
-  assemble_density_system(s, ws);
+  if (local) assemble_density_system(s, ws);
+  ws.finalize(s.threads);
   const SolveResult result = solve_pcg(ws, SolveKind::density, dc.solve, s.threads);
   st.dc_iterations += result.iterations;
   st.dc_residual = result.residual;
   if (result.iterations == 0) return false;  // q = 0: nothing moves
   for (Field<float>& f : s.dc->displacement) f.fill(0.0f);
   subtract_cell_gradient(s, ws.x, -1.0, s.dc->displacement);
-  const bool local = dc.scope == DensityScope::local;
   const double moved = displace_particles(s, local ? &list_window_particles(s) : nullptr) / s.h;
   st.dc_max_displacement = max_keeping_nan(st.dc_max_displacement, moved);  // a NaN move stays visible
   // The moves are small (mostly under a cell): usually P2G can skip its re-sort.
