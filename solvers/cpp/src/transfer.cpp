@@ -38,12 +38,35 @@ inline void accumulate(FaceAccumulator* slot, WeightPair add) {
   std::memcpy(slot, &sum, sizeof sum);
 }
 
+// The two x-neighbour nodes' pairs as one 4-wide vector (AVX2 in the x86-64-v3
+// clone, two SSE2 halves otherwise): faces are x-fastest, so when the stencil
+// spans two x nodes (dx = 1) their accumulators are adjacent.
+using WeightQuad = double __attribute__((vector_size(32)));
+
+inline void accumulate_x_pair(FaceAccumulator* slot, WeightQuad add) {
+  WeightQuad sum;
+  std::memcpy(&sum, slot, sizeof sum);
+  sum += add;
+  std::memcpy(slot, &sum, sizeof sum);
+}
+
 // Adds w_n * {1, v} to the eight nodes of `c`, in corner order (x fastest); the
 // weights are the float64 products of corner_weights, so sums are unchanged.
+// Each node gets the same product, in the same particle order, on either path
+// (the pair path only loads and stores two adjacent nodes at once).
 inline void scatter_value(FaceAccumulator* node, const Corners& c, double v) {
-  const WeightPair value = {1.0, v};
   const double wx0 = 1.0 - double(c.fx), wx1 = c.fx;
   const double wy[2] = {1.0 - double(c.fy), double(c.fy)}, wz[2] = {1.0 - double(c.fz), double(c.fz)};
+  if (c.dx == 1) {
+    const WeightQuad value = {1.0, v, 1.0, v}, wx = {wx0, wx0, wx1, wx1};
+    for (int z = 0; z < 2; ++z)
+      for (int y = 0; y < 2; ++y) {
+        const double wyz = wy[y] * wz[z];
+        accumulate_x_pair(node + (y ? c.dy : 0) + (z ? c.dz : 0), (wx * wyz) * value);
+      }
+    return;
+  }
+  const WeightPair value = {1.0, v};  // dx = 0: both x corners are one node, added in turn
   for (int z = 0; z < 2; ++z)
     for (int y = 0; y < 2; ++y) {
       const double wyz = wy[y] * wz[z];
