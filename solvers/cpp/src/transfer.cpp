@@ -40,7 +40,11 @@ inline void accumulate(FaceAccumulator* slot, WeightPair add) {
 
 // The two x-neighbour nodes' pairs as one 4-wide vector (AVX2 in the x86-64-v3
 // clone, two SSE2 halves otherwise): faces are x-fastest, so when the stencil
-// spans two x nodes (dx = 1) their accumulators are adjacent.
+// spans two x nodes (dx = 1) their accumulators are adjacent. Only for u, whose
+// x axis is the face normal: every particle of a cell then starts at the same x
+// node. For v and w (x centred) the particles of one cell start one node apart,
+// and a 32-byte load over half of the previous particle's 32-byte store cannot
+// take its value from the store buffer: measured slower than the 16-byte path.
 using WeightQuad = double __attribute__((vector_size(32)));
 
 inline void accumulate_x_pair(FaceAccumulator* slot, WeightQuad add) {
@@ -54,10 +58,10 @@ inline void accumulate_x_pair(FaceAccumulator* slot, WeightQuad add) {
 // weights are the float64 products of corner_weights, so sums are unchanged.
 // Each node gets the same product, in the same particle order, on either path
 // (the pair path only loads and stores two adjacent nodes at once).
-inline void scatter_value(FaceAccumulator* node, const Corners& c, double v) {
+inline void scatter_value(FaceAccumulator* node, const Corners& c, double v, bool x_pairs) {
   const double wx0 = 1.0 - double(c.fx), wx1 = c.fx;
   const double wy[2] = {1.0 - double(c.fy), double(c.fy)}, wz[2] = {1.0 - double(c.fz), double(c.fz)};
-  if (c.dx == 1) {
+  if (x_pairs && c.dx == 1) {
     const WeightQuad value = {1.0, v, 1.0, v}, wx = {wx0, wx0, wx1, wx1};
     for (int z = 0; z < 2; ++z)
       for (int y = 0; y < 2; ++y) {
@@ -66,7 +70,8 @@ inline void scatter_value(FaceAccumulator* node, const Corners& c, double v) {
       }
     return;
   }
-  const WeightPair value = {1.0, v};  // dx = 0: both x corners are one node, added in turn
+  // v and w, and u where both x corners clamp to one node (dx = 0): node by node.
+  const WeightPair value = {1.0, v};
   for (int z = 0; z < 2; ++z)
     for (int y = 0; y < 2; ++y) {
       const double wyz = wy[y] * wz[z];
@@ -93,7 +98,7 @@ FLIPBENCH_KERNEL void scatter_batch(State& s, std::size_t begin, int count) {
     const float* v = p.vel(a) + begin;
     for (int q = 0; q < count; ++q) {
       const Corners corner = c.at(q);
-      scatter_value(acc + corner.base, corner, v[q]);
+      scatter_value(acc + corner.base, corner, v[q], a == 0);  // a is a constant: the loop is unrolled
     }
   }
 }
