@@ -140,17 +140,22 @@ void estimate_density(State& s) {
   }
 }
 
-// The sort (its own region), then the classification and the splat in one
-// (the classification's cell loop ends with the barrier the splat needs).
+// The sort, the classification and the splat in one parallel region (a
+// region costs tens of microseconds to wake on two threads): the sort's last
+// copy back and the zeroing end at the classification's cell-loop barrier,
+// which also comes before the splat reads N_i's cells.
 void density_estimate_stage(State& s) {
-  sort_particles_by_cell(s);
+  SortPass pass;
+  begin_sort(s, pass);
   StageTeam team(s.threads);
 #pragma omp parallel num_threads(s.threads) if (density_in_parallel(s))
   {
+    sort_in_team(s, pass, team);
     zero_weight_sums_in_team(s);
     classify_in_team(s, team);
     splat_in_team(s, team);
   }
+  end_sort(s, pass);
   s.classified = true;
 }
 }  // namespace flipcore

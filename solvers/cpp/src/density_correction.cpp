@@ -2,6 +2,7 @@
 // with the adaptive threshold. Solves for q = (dt^2/rho0) p2 and moves particles
 // by -grad q; velocities are left alone.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 
@@ -144,23 +145,34 @@ constexpr std::size_t kBatchesPerBlock = kReductionBlock / kBatch;
 // time (stencil_batch.hpp: the same samples bit for bit); returns the largest
 // move [m] before the particles are kept inside, taken batch by batch in the
 // same pass (a separate pass over a per-particle scratch cost a parallel
-// region and 0.2 ms per step on dense_blob).
-double displace_particles(State& s, const std::vector<std::uint32_t>* only) {
+// region and 0.2 ms per step on dense_blob). With `left`, the same region then
+// checks, once every batch has moved, whether the particles still lie in their
+// sorted tiles (check_sorted_slabs_in_team, sort.cpp): one region to wake
+// instead of two.
+double displace_particles(State& s, const std::vector<std::uint32_t>* only, std::atomic<bool>* left) {
   const std::size_t count = only ? only->size() : s.particles.count;
   const std::size_t batches = (count + kBatch - 1) / kBatch;
   const std::size_t blocks = (batches + kBatchesPerBlock - 1) / kBatchesPerBlock;
   std::vector<double>& largest = reduction_scratch(blocks);
   const long block_count = long(blocks);
   const bool parallel = s.threads > 1 && batches >= kMinParallelItems / kBatch;
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (parallel)
-  for (long k = 0; k < block_count; ++k) {
-    double m = 0.0;
-    const std::size_t end = std::min(batches, std::size_t(k + 1) * kBatchesPerBlock);
-    for (std::size_t b = std::size_t(k) * kBatchesPerBlock; b < end; ++b) {
-      const std::size_t first = b * kBatch;
-      m = max_keeping_nan(m, displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first))));
+  StageTeam team(s.threads);
+#pragma omp parallel num_threads(s.threads) if (parallel)
+  {
+#pragma omp for schedule(dynamic, 1) nowait
+    for (long k = 0; k < block_count; ++k) {
+      double m = 0.0;
+      const std::size_t end = std::min(batches, std::size_t(k + 1) * kBatchesPerBlock);
+      for (std::size_t b = std::size_t(k) * kBatchesPerBlock; b < end; ++b) {
+        const std::size_t first = b * kBatch;
+        m = max_keeping_nan(m, displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first))));
+      }
+      largest[std::size_t(k)] = m;
     }
-    largest[std::size_t(k)] = m;
+    if (left) {
+      team.wait();
+      check_sorted_slabs_in_team(s, *left);
+    }
   }
   double m = 0.0;
   for (double block : largest) m = max_keeping_nan(m, block);
@@ -206,10 +218,18 @@ bool correct_density_once(State& s, bool first) {
   if (result.iterations == 0) return false;  // q = 0: nothing moves
   for (Field<float>& f : s.dc->displacement) f.fill(0.0f);
   subtract_cell_gradient(s, ws.x, -1.0, s.dc->displacement);
-  const double moved = displace_particles(s, local ? &list_window_particles(s) : nullptr) / s.h;
-  st.dc_max_displacement = max_keeping_nan(st.dc_max_displacement, moved);  // a NaN move stays visible
   // The moves are small (mostly under a cell): usually P2G can skip its re-sort.
-  s.sort.valid = (local && window_particles_stay_near_their_cells(s)) || particles_stay_in_sorted_slabs(s);
+  double moved = 0.0;
+  if (local) {
+    moved = displace_particles(s, &list_window_particles(s), nullptr) / s.h;
+    s.sort.valid = window_particles_stay_near_their_cells(s) || particles_stay_in_sorted_slabs(s);
+  } else {
+    std::atomic<bool> left{false};
+    const bool was_sorted = s.sort.valid;  // else (resampling moved some out) the check answers false
+    moved = displace_particles(s, nullptr, was_sorted ? &left : nullptr) / s.h;
+    s.sort.valid = was_sorted && !left.load();
+  }
+  st.dc_max_displacement = max_keeping_nan(st.dc_max_displacement, moved);  // a NaN move stays visible
   s.grid_velocity_at_particle_valid = false;
   return true;
 }

@@ -1,7 +1,9 @@
 #pragma once
 // Helpers shared by several stage files; not part of the library interface.
 #include <array>
+#include <atomic>
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "flipcore/state.hpp"
@@ -10,6 +12,31 @@
 namespace flipcore {
 
 PoissonWorkspace& poisson_workspace(State& s);
+
+class StageTeam;  // parallel.hpp
+
+// The counting sort's (sort.cpp) values shared by its team: the key blocks'
+// totals and each chunk's largest squared speed.
+struct SortPass {
+  // The histogram's fixed chunk count (not one per thread): the stable order
+  // then never depends on the thread count.
+  static constexpr int kChunks = 4;
+  // Key blocks of the parallel prefix sum over the histogram.
+  static constexpr std::size_t kPrefixBlocks = 64;
+  int chunks = 1;
+  std::array<std::uint32_t, kPrefixBlocks> block_total{};
+  std::array<double, kChunks> chunk_speed2{};
+};
+// sort_particles_by_cell (stages.hpp) in three parts, so that a stage can run
+// the sort inside its own parallel region: begin_sort before the region,
+// sort_in_team by the whole team (or one thread outside a region), then,
+// once the region has ended, end_sort.
+void begin_sort(State& s, SortPass& pass);
+void sort_in_team(State& s, SortPass& pass, StageTeam& team);
+void end_sort(State& s, const SortPass& pass);
+// particles_stay_in_sorted_slabs as a team's work inside a parallel region:
+// sets `left` if a particle left its tile's slack; no barrier at the end.
+void check_sorted_slabs_in_team(const State& s, std::atomic<bool>& left);
 // Reserves the resampling buffers for the densest cell possible (resample.cpp).
 void reserve_resample_buffers(State& s);
 

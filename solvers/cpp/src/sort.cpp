@@ -1,6 +1,7 @@
 // Counting sort of the particles by cell (stable, so the order does not depend
 // on the thread count); it also yields N_i for the cell classification.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -18,11 +19,8 @@ namespace {
 // without a race (state.cpp sizes the slabs for it).
 constexpr int kSlabSlack = 1;
 
-// The histogram's fixed chunk count (not one per thread): the stable order then
-// never depends on the thread count.
-constexpr int kChunks = 4;
-// Key blocks of the parallel prefix sum over the histogram.
-constexpr std::size_t kPrefixBlocks = 64;
+constexpr int kChunks = SortPass::kChunks;
+constexpr std::size_t kPrefixBlocks = SortPass::kPrefixBlocks;
 
 // The particles of histogram chunk c: [n c / chunks, n (c + 1) / chunks).
 std::size_t chunk_begin(std::size_t n, int c, int chunks) { return n * std::size_t(c) / std::size_t(chunks); }
@@ -176,21 +174,21 @@ FLIPBENCH_KERNEL bool all_inside(const float* x, const float* y, std::size_t beg
 
 }  // namespace
 
-// Whether every particle still lies within kSlabSlack cells of the tile
-// (scatter.hpp) it was sorted into, along both tiled axes.
-bool particles_stay_in_sorted_slabs(const State& s) {
+// Inside a parallel region (or on one thread): the team shares the tiles and
+// sets `left` if some particle no longer lies within kSlabSlack cells of the
+// tile (scatter.hpp) it was sorted into, along both tiled axes; no barrier at
+// the end. A logical or: the same in any order.
+void check_sorted_slabs_in_team(const State& s, std::atomic<bool>& left) {
   const CellSort& sort = s.sort;
-  if (!sort.valid) return false;
   const int axis = sort.slab_axis, extent = s.cells.extent(axis);
   const int band_axis = sort.key_axes[1], rows = s.cells.extent(band_axis);
   const int bands = band_count(s), t = sort.slab_thickness;
   const float* x = s.particles.pos(axis);
   const float* y = s.particles.pos(band_axis);
   const int tiles = sort.slab_count * bands;
-  bool holds = true;  // a logical and: the same in any order
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(&& : holds) \
-    if (worth_a_region(s.threads, s.particles.count))
+#pragma omp for schedule(dynamic, 1) nowait
   for (int tile = 0; tile < tiles; ++tile) {
+    if (left.load(std::memory_order_relaxed)) continue;  // the answer is known
     const int slab = tile / bands, band = tile % bands;
     const int first = slab * t, last = std::min(extent, first + t);
     const int first_row = bands > 1 ? band * t : 0;
@@ -201,60 +199,86 @@ bool particles_stay_in_sorted_slabs(const State& s) {
     for_each_tile_range(s, slab, band, bands, [&](std::size_t begin, std::size_t end) {
       inside = inside && all_inside(x, y, begin, end, window);
     });
-    holds = holds && inside;
+    if (!inside) left.store(true, std::memory_order_relaxed);
   }
-  return holds;
 }
 
-// One parallel region: keys and histograms per chunk, the prefix sum per key
-// block, the sorted rows per chunk, then the gathers of the particle arrays
-// (StageTeam barriers: four, then one per particle array).
-void sort_particles_by_cell(State& s) {
+bool particles_stay_in_sorted_slabs(const State& s) {
+  if (!s.sort.valid) return false;
+  std::atomic<bool> left{false};
+#pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, s.particles.count))
+  check_sorted_slabs_in_team(s, left);
+  return !left.load();
+}
+
+// Before the sort's team starts: buffers sized, the chunk count chosen.
+void begin_sort(State& s, SortPass& pass) {
   CellSort& sort = s.sort;
-  Particles& p = s.particles;
-  const std::size_t n = p.count, keys = s.cells.size();
-  const int chunks = n >= kMinParallelItems ? kChunks : 1;
+  const std::size_t n = s.particles.count, keys = s.cells.size();
+  pass.chunks = n >= kMinParallelItems ? kChunks : 1;
   sort.key.resize(n);
   sort.source.resize(n);
   sort.scratch.resize(n);
-  sort.histogram.resize(keys * std::size_t(chunks));
-  std::array<std::uint32_t, kPrefixBlocks> block_total{};
-  std::array<double, kChunks> chunk_speed2{};
-  const bool parallel = s.threads > 1 && n >= kMinParallelItems;
-  StageTeam team(s.threads);
-#pragma omp parallel num_threads(s.threads) if (parallel)
-  {
+  sort.histogram.resize(keys * std::size_t(pass.chunks));
+  pass.block_total.fill(0);
+  pass.chunk_speed2.fill(0.0);
+}
+
+// Inside a parallel region (or on one thread): keys and histograms per chunk,
+// the prefix sum per key block, the sorted rows per chunk, then the gathers of
+// the particle arrays (StageTeam barriers: four, then one per particle array).
+// The last array's copy back is not waited for: the caller's next barrier ends it.
+void sort_in_team(State& s, SortPass& pass, StageTeam& team) {
+  CellSort& sort = s.sort;
+  Particles& p = s.particles;
+  const std::size_t n = p.count, keys = s.cells.size();
+  const int chunks = pass.chunks;
 #pragma omp for schedule(dynamic, 1) nowait
-    for (int c = 0; c < chunks; ++c) {
-      count_chunk(s, c, chunks);
-      chunk_speed2[std::size_t(c)] = chunk_max_speed2(p, c, chunks);
-    }
-    team.wait();
-#pragma omp for schedule(static) nowait
-    for (std::size_t b = 0; b < kPrefixBlocks; ++b) block_total[b] = key_block_total(sort, keys, b, chunks);
-    team.wait();
-    // Each block adds up the totals before it itself (no serial step, no barrier).
-#pragma omp for schedule(static) nowait
-    for (std::size_t b = 0; b < kPrefixBlocks; ++b) {
-      std::uint32_t start = 0;
-      for (std::size_t e = 0; e < b; ++e) start += block_total[e];
-      key_block_offsets(sort, keys, b, chunks, start);
-    }
-    team.wait();
-#pragma omp for schedule(dynamic, 1) nowait
-    for (int c = 0; c < chunks; ++c) place_chunk(sort, n, keys, c, chunks);
-    team.wait();
-    gather_particles(p, sort.source.data(), sort.scratch.data(), sort.key.data(), team);
+  for (int c = 0; c < chunks; ++c) {
+    count_chunk(s, c, chunks);
+    pass.chunk_speed2[std::size_t(c)] = chunk_max_speed2(p, c, chunks);
   }
-  sort.bucket_start[keys] = std::uint32_t(n);
+  team.wait();
+#pragma omp for schedule(static) nowait
+  for (std::size_t b = 0; b < kPrefixBlocks; ++b) pass.block_total[b] = key_block_total(sort, keys, b, chunks);
+  team.wait();
+  // Each block adds up the totals before it itself (no serial step, no barrier).
+#pragma omp for schedule(static) nowait
+  for (std::size_t b = 0; b < kPrefixBlocks; ++b) {
+    std::uint32_t start = 0;
+    for (std::size_t e = 0; e < b; ++e) start += pass.block_total[e];
+    key_block_offsets(sort, keys, b, chunks, start);
+    if (b + 1 == kPrefixBlocks) sort.bucket_start[keys] = std::uint32_t(n);  // the end entry
+  }
+  team.wait();
+#pragma omp for schedule(dynamic, 1) nowait
+  for (int c = 0; c < chunks; ++c) place_chunk(sort, n, keys, c, chunks);
+  team.wait();
+  gather_particles(p, sort.source.data(), sort.scratch.data(), sort.key.data(), team);
+}
+
+// After the team: the largest speed, from the chunks' squares.
+void end_sort(State& s, const SortPass& pass) {
+  CellSort& sort = s.sort;
   // sqrt is monotone: the root of the largest square is the largest speed, bit
   // for bit (max_particle_speed, solver.cpp, takes the roots first).
   double speed2 = 0.0;
-  for (int c = 0; c < chunks; ++c) speed2 = max_keeping_nan(speed2, chunk_speed2[std::size_t(c)]);
+  for (int c = 0; c < pass.chunks; ++c) speed2 = max_keeping_nan(speed2, pass.chunk_speed2[std::size_t(c)]);
   sort.max_speed = std::sqrt(speed2);
   sort.max_speed_current = true;
   s.grid_velocity_at_particle_valid = false;  // rows moved
   sort.valid = true;
+}
+
+// The sort in a parallel region of its own (density_estimate_stage runs it in
+// the classification's and splat's region instead).
+void sort_particles_by_cell(State& s) {
+  SortPass pass;
+  begin_sort(s, pass);
+  StageTeam team(s.threads);
+#pragma omp parallel num_threads(s.threads) if (s.threads > 1 && s.particles.count >= kMinParallelItems)
+  sort_in_team(s, pass, team);
+  end_sort(s, pass);
 }
 
 }  // namespace flipcore
