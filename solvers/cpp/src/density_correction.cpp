@@ -53,13 +53,19 @@ void write_equation(const State& s, PoissonWorkspace& ws, std::size_t c, std::ui
 // assemble_density_system writes their equations. A grid loop: on one thread
 // below kMinParallelItems cells, where a region would cost more to wake
 // (tens of microseconds) than the loop takes.
-long select_solve_cells(State& s, PoissonWorkspace* ws) {
+struct SolveCells {
+  long count = 0;
+  bool any_to_resample = false;  // some (global) solve cell lies above resample_above
+};
+
+SolveCells select_solve_cells(State& s, PoissonWorkspace* ws) {
   std::vector<std::uint8_t>& solve = s.dc->solve_cell.data;
   const DensityCorrectionSettings& dc = s.config.density_correction;
   const bool two_sided = dc.sides == DensitySides::two_sided;
   const Dims d = s.cells;
-  long count = 0;  // an integer sum: the same in any order
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(+ : count) \
+  long count = 0;  // an integer sum and a logical or: the same in any order
+  int dense = 0;
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(+ : count) reduction(| : dense) \
     if (worth_a_region(s.threads, d.size()))
   for (int k = 0; k < d.nz; ++k)
     for (int j = 0; j < d.ny; ++j)
@@ -71,11 +77,12 @@ long select_solve_cells(State& s, PoissonWorkspace* ws) {
         if (in && under_dense) in = !touches_air(s, c, open);
         solve[c] = in;
         count += in;
+        dense |= int(in && double(s.density[c]) > dc.resample_above);  // resample_degenerate_cells' test
         if (ws && in) write_equation(s, *ws, c, open);
       }
-  if (dc.scope != DensityScope::local) return count;
-  restrict_to_local_window(s);
-  return long(std::count(solve.begin(), solve.end(), std::uint8_t{1}));
+  if (dc.scope != DensityScope::local) return {count, dense != 0};
+  restrict_to_local_window(s);  // a subset: none to resample stays none
+  return {long(std::count(solve.begin(), solve.end(), std::uint8_t{1})), dense != 0};
 }
 
 // The local scope's equations, on its restricted solve cells (a grid loop, as above).
@@ -188,19 +195,19 @@ bool correct_density_once(State& s, bool first) {
   const long over = mark_cells_over_threshold(s, s.dc->triggered);
   const bool triggered = dc.mode == DensityMode::always || (dc.mode == DensityMode::adaptive && over > 0);
   const bool local = dc.scope == DensityScope::local;
-  long solve_cells = 0;
+  SolveCells solve;
   if (triggered) {
     PoissonWorkspace& ws = poisson_workspace(s);
     if (!local) ws.reset(s.cells, 0.0);  // the global scope's equations are written as its cells are selected
-    solve_cells = select_solve_cells(s, local ? nullptr : &ws);
+    solve = select_solve_cells(s, local ? nullptr : &ws);
   }
   if (first) {  // the step's trigger and solve set are those of its first pass
     st.dc_cells_over = over;
     st.dc_triggered = triggered;
-    st.dc_solve_cells = solve_cells;
+    st.dc_solve_cells = solve.count;
   }
   if (!triggered) return false;
-  if (dc.resample) {
+  if (dc.resample && solve.any_to_resample) {  // else its pass over the cells would find none
     const long resampled = resample_degenerate_cells(s);
     st.dc_resampled_cells += resampled;
     if (resampled > 0) {
