@@ -13,18 +13,25 @@ namespace {
 // Inside a parallel region: N_i and the cell types, then (after the barrier:
 // a face reads the cells on both sides) the fluid-adjacent face flags; the
 // face loops do not wait for each other, the caller's next barrier ends them.
+// The arrays are local pointers and the key a local SortKey: the byte-wide
+// stores could alias anything reached through the state, which GCC then
+// reloaded per cell.
 void classify_in_team(State& s, StageTeam& team) {
-  const CellSort& sort = s.sort;
   const Dims d = s.cells;
+  const SortKey key_of(s);
+  const std::uint32_t* bucket_start = s.sort.bucket_start.data();
+  const std::uint8_t* obstacle = s.obstacle_cell.data.data();
+  std::int32_t* particle_count = s.particle_count.data.data();
+  std::uint8_t* cell_type = s.cell_type.data.data();
   team_for(std::size_t(d.nz), team, [&](std::size_t k) {
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
         const int c[3] = {i, j, int(k)};
-        const std::size_t key = sort_key(s, c);
+        const std::size_t key = key_of(c);
         const std::size_t cell = d.index(i, j, int(k));
-        const std::int32_t count = std::int32_t(sort.bucket_start[key + 1] - sort.bucket_start[key]);
-        s.particle_count[cell] = count;
-        s.cell_type[cell] = s.obstacle_cell[cell] ? kSolid : (count > 0 ? kFluid : kAir);
+        const std::int32_t count = std::int32_t(bucket_start[key + 1] - bucket_start[key]);
+        particle_count[cell] = count;
+        cell_type[cell] = obstacle[cell] ? kSolid : (count > 0 ? kFluid : kAir);
       }
   });
   for (int a = 0; a < 3; ++a) {
@@ -38,7 +45,7 @@ void classify_in_team(State& s, StageTeam& team) {
           flag &= std::uint8_t(~kFaceFluidAdjacent);
           if (flag & kFaceSolid) continue;  // interior face: both cells exist
           const std::size_t upper = d.index(i, j, int(k));
-          if (s.cell_type[upper] == kFluid || s.cell_type[upper - below] == kFluid) flag |= kFaceFluidAdjacent;
+          if (cell_type[upper] == kFluid || cell_type[upper - below] == kFluid) flag |= kFaceFluidAdjacent;
         }
     });
   }
