@@ -47,7 +47,7 @@ inline void accumulate(FaceAccumulator* slot, WeightPair add) {
 // take its value from the store buffer: measured slower than the 16-byte path.
 using WeightQuad = double __attribute__((vector_size(32)));
 
-inline void accumulate_x_pair(FaceAccumulator* slot, WeightQuad add) {
+inline void accumulate_x_pair(FaceAccumulator* slot, const WeightQuad& add) {
   WeightQuad sum;
   std::memcpy(&sum, slot, sizeof sum);
   sum += add;
