@@ -11,26 +11,41 @@ namespace {
 
 constexpr double kMicSafety = 0.25;  // sigma: fall back to the plain diagonal below this
 
-// z = M^-1 r with M = (L D^-1/2)(L D^-1/2)^T, on the unknowns [begin, end) of
-// one pipeline stage. Uncoupled neighbours point at the zero sentinel (precon,
-// w and z are 0 there); w holds the forward result (A z of the previous
-// application is read by the update of a stage before its sweep overwrites it).
-// Inlined into precondition_part, so that its target clones (dispatch.hpp)
-// compile the sweeps and the update loop for their CPU.
+// z = M^-1 r with M = (L D^-1/2)(L D^-1/2)^T. Uncoupled neighbours point at
+// the zero sentinel (precon, w and z are 0 there); w holds the forward result
+// (A z of the previous application is read by the update of a stage or row
+// before its sweep overwrites it). Inlined into precondition_part, so that its
+// target clones (dispatch.hpp) compile the sweeps and the update loop for
+// their CPU. Unknown i reads the results of its -x, -y, -z neighbours
+// (forward) or +x, +y, +z neighbours (backward): a chain of five dependent
+// floating-point operations through its x neighbour, just computed, so a sweep
+// over the unknowns in order waits on that latency, not on the core's
+// throughput (forward_rows overlaps several rows' chains instead).
 // CutY (mic0_blocks, the rows next to the band boundary): the -y coupling
 // (forward) or +y coupling (backward) counts as absent.
+template <bool CutY = false>
+[[gnu::always_inline]] inline void forward_one(const std::int32_t* __restrict nb, const double* __restrict precon,
+                                               const double* __restrict r, double* w, std::size_t i) {
+  const std::int32_t* k = nb + 6 * i;
+  if (CutY) w[i] = (r[i] + precon[k[0]] * w[k[0]] + precon[k[4]] * w[k[4]]) * precon[i];
+  else w[i] = (r[i] + precon[k[0]] * w[k[0]] + precon[k[2]] * w[k[2]] + precon[k[4]] * w[k[4]]) * precon[i];
+}
+
+template <bool CutY = false>
+[[gnu::always_inline]] inline void backward_one(const std::int32_t* __restrict nb, const double* __restrict precon,
+                                                const double* __restrict q, double* z, std::size_t i) {
+  const std::int32_t* k = nb + 6 * i;
+  if (CutY) z[i] = (q[i] + precon[i] * (z[k[1]] + z[k[5]])) * precon[i];
+  else z[i] = (q[i] + precon[i] * (z[k[1]] + z[k[3]] + z[k[5]])) * precon[i];
+}
+
+// The forward sweep over the unknowns [begin, end) in order (one pipeline
+// stage of the multi-thread sweeps, or a mic0_blocks band).
 template <bool Update, bool CutY = false>
 [[gnu::always_inline]] inline void forward_sweep_impl(PoissonWorkspace& ws, std::size_t begin, std::size_t end, CgUpdate u) {
-  const std::int32_t* nb = ws.neighbours.data();
-  const double* precon = ws.precon.data();
   if (Update) apply_cg_update(ws, u, begin, end);
-  const double* r = ws.r.data();
-  double* w = ws.w.data();
-  for (std::size_t i = begin; i < end; ++i) {
-    const std::int32_t* k = nb + 6 * i;
-    if (CutY) w[i] = (r[i] + precon[k[0]] * w[k[0]] + precon[k[4]] * w[k[4]]) * precon[i];
-    else w[i] = (r[i] + precon[k[0]] * w[k[0]] + precon[k[2]] * w[k[2]] + precon[k[4]] * w[k[4]]) * precon[i];
-  }
+  for (std::size_t i = begin; i < end; ++i)
+    forward_one<CutY>(ws.neighbours.data(), ws.precon.data(), ws.r.data(), ws.w.data(), i);
 }
 
 template <bool CutY = false>
@@ -42,15 +57,82 @@ template <bool CutY = false>
 
 template <bool CutY = false>
 [[gnu::always_inline]] inline void backward_sweep(PoissonWorkspace& ws, std::size_t begin, std::size_t end) {
+  for (std::size_t i = end; i-- > begin;)
+    backward_one<CutY>(ws.neighbours.data(), ws.precon.data(), ws.w.data(), ws.z.data(), i);
+}
+
+// One group of G mutually independent rows of the one-thread schedule
+// (`row`: G pairs begin, end): the unknowns at offset e of every row are
+// swept in turn, so the core works on G dependency chains at once, each row
+// still in order; a row longer than the group's shortest finishes on its own.
+// Every unknown is computed by the same expression from the same inputs as in
+// the sequential sweep, so the bits cannot change. The CG update runs over
+// the group's rows first (their w still holds A z then).
+template <int G, bool Update>
+[[gnu::always_inline]] inline void forward_rows(PoissonWorkspace& ws, const std::uint32_t* row, CgUpdate u) {
+  if (Update)
+    for (int g = 0; g < G; ++g) apply_cg_update(ws, u, row[2 * g], row[2 * g + 1]);
+  const std::int32_t* nb = ws.neighbours.data();
+  const double* precon = ws.precon.data();
+  const double* r = ws.r.data();
+  double* w = ws.w.data();
+  std::size_t common = row[1] - row[0];
+  for (int g = 1; g < G; ++g) common = std::min<std::size_t>(common, row[2 * g + 1] - row[2 * g]);
+  for (std::size_t e = 0; e < common; ++e) {
+#pragma GCC unroll 4
+    for (int g = 0; g < G; ++g) forward_one(nb, precon, r, w, row[2 * g] + e);
+  }
+  for (int g = 0; g < G; ++g)
+    for (std::size_t i = row[2 * g] + common; i < row[2 * g + 1]; ++i) forward_one(nb, precon, r, w, i);
+}
+
+// The same group backwards: the tails first, then the common part, each row
+// from its end.
+template <int G>
+[[gnu::always_inline]] inline void backward_rows(PoissonWorkspace& ws, const std::uint32_t* row) {
   const std::int32_t* nb = ws.neighbours.data();
   const double* precon = ws.precon.data();
   const double* q = ws.w.data();
   double* z = ws.z.data();
-  for (std::size_t i = end; i-- > begin;) {
-    const std::int32_t* k = nb + 6 * i;
-    if (CutY) z[i] = (q[i] + precon[i] * (z[k[1]] + z[k[5]])) * precon[i];
-    else z[i] = (q[i] + precon[i] * (z[k[1]] + z[k[3]] + z[k[5]])) * precon[i];
+  std::size_t common = row[1] - row[0];
+  for (int g = 1; g < G; ++g) common = std::min<std::size_t>(common, row[2 * g + 1] - row[2 * g]);
+  for (int g = 0; g < G; ++g)
+    for (std::size_t i = row[2 * g + 1]; i-- > row[2 * g] + common;) backward_one(nb, precon, q, z, i);
+  for (std::size_t e = common; e-- > 0;) {
+#pragma GCC unroll 4
+    for (int g = 0; g < G; ++g) backward_one(nb, precon, q, z, row[2 * g] + e);
   }
+}
+
+// forward_rows / backward_rows for a group of `count` <= G rows.
+template <int G, bool Update>
+[[gnu::always_inline]] inline void forward_group(PoissonWorkspace& ws, const std::uint32_t* row, std::uint32_t count,
+                                                 CgUpdate u) {
+  if constexpr (G > 1)
+    if (count < G) return forward_group<G - 1, Update>(ws, row, count, u);
+  forward_rows<G, Update>(ws, row, u);
+}
+
+template <int G>
+[[gnu::always_inline]] inline void backward_group(PoissonWorkspace& ws, const std::uint32_t* row, std::uint32_t count) {
+  if constexpr (G > 1)
+    if (count < G) return backward_group<G - 1>(ws, row, count);
+  backward_rows<G>(ws, row);
+}
+
+template <bool Update>
+[[gnu::always_inline]] inline void forward_schedule(PoissonWorkspace& ws, CgUpdate u) {
+  const std::uint32_t* group = ws.sweep_groups.data();
+  const std::uint32_t* rows = ws.sweep_rows.data();
+  for (std::size_t g = 0; g + 1 < ws.sweep_groups.size(); ++g)
+    forward_group<kSweepLanes, Update>(ws, rows + 2 * std::size_t(group[g]), group[g + 1] - group[g], u);
+}
+
+[[gnu::always_inline]] inline void backward_schedule(PoissonWorkspace& ws) {
+  const std::uint32_t* group = ws.sweep_groups.data();
+  const std::uint32_t* rows = ws.sweep_rows.data();
+  for (std::size_t g = ws.sweep_groups.size() - 1; g-- > 0;)
+    backward_group<kSweepLanes>(ws, rows + 2 * std::size_t(group[g]), group[g + 1] - group[g]);
 }
 
 // Compact index of the first unknown at or after box row `j` of plane `k`.
@@ -65,6 +147,39 @@ void count_rows(PoissonWorkspace& ws) {
   const std::size_t nx = std::size_t(ws.dims.nx), ny = std::size_t(ws.dims.ny);
   ws.row_unknowns.assign(ny, 0);
   for (const std::uint32_t c : ws.cells) ++ws.row_unknowns[(c / nx) % ny];
+}
+
+// The one-thread schedule: the planes in blocks of kSweepLanes, and in each
+// block a wavefront skewed by one row per plane, whose step t sweeps row
+// t - b of plane k0 + b for every plane b of the block. Row (j, k) needs
+// rows (j - 1, k) and (j, k - 1) forward (and (j + 1, k), (j, k + 1)
+// backward, the schedule reversed): the first is one step earlier, the second
+// one step earlier in the same block or in the block before, so the rows of a
+// step are independent. A block keeps its planes' data streaming in order.
+// Capacity for the whole box on first use, so later solves do not allocate.
+void plan_row_schedule(PoissonWorkspace& ws) {
+  const int ny = ws.dims.ny, nz = ws.dims.nz;
+  const std::size_t blocks = std::size_t(nz + kSweepLanes - 1) / kSweepLanes;
+  const std::size_t box_rows = std::size_t(ny) * std::size_t(nz);
+  if (ws.sweep_rows.capacity() < 2 * box_rows) ws.sweep_rows.reserve(2 * box_rows);
+  if (ws.sweep_groups.capacity() < blocks * std::size_t(ny + kSweepLanes - 1) + 1)
+    ws.sweep_groups.reserve(blocks * std::size_t(ny + kSweepLanes - 1) + 1);
+  ws.sweep_rows.clear();
+  ws.sweep_groups.clear();
+  for (int k0 = 0; k0 < nz; k0 += kSweepLanes) {
+    const int lanes = std::min(kSweepLanes, nz - k0);
+    for (int step = 0; step < ny + lanes - 1; ++step) {
+      const std::size_t first = ws.sweep_rows.size();
+      for (int b = std::max(0, step - ny + 1); b < std::min(lanes, step + 1); ++b) {
+        const std::uint32_t begin = row_start(ws, k0 + b, step - b), end = row_start(ws, k0 + b, step - b + 1);
+        if (begin == end) continue;
+        ws.sweep_rows.push_back(begin);
+        ws.sweep_rows.push_back(end);
+      }
+      if (ws.sweep_rows.size() > first) ws.sweep_groups.push_back(std::uint32_t(first / 2));
+    }
+  }
+  ws.sweep_groups.push_back(std::uint32_t(ws.sweep_rows.size() / 2));
 }
 
 // Spins (then yields: the machine may be shared) until `counter` reaches `target`.
@@ -123,6 +238,7 @@ void plan_sweeps(PoissonWorkspace& ws, int parts) {
     for (int t = 0; t < parts; ++t)
       ws.sweep_bounds[std::size_t(k) * parts + t] = row_start(ws, k, ws.part_rows[std::size_t(t)]);
   ws.sweep_bounds.back() = std::uint32_t(m);
+  if (parts == 1) plan_row_schedule(ws);
   if (ws.progress_parts != parts) {
     ws.progress.reset(new PoissonWorkspace::Progress[std::size_t(2 * parts)]);
     ws.progress_parts = parts;
@@ -133,6 +249,12 @@ void plan_sweeps(PoissonWorkspace& ws, int parts) {
 // Part `t` of the `sweep`-th preconditioner application (counted from 0).
 FLIPBENCH_KERNEL void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep,
                                         const CgUpdate* update) {
+  if (parts == 1) {  // one thread: the interleaved rows of plan_row_schedule
+    if (update) forward_schedule<true>(ws, *update);
+    else forward_schedule<false>(ws, CgUpdate{});
+    backward_schedule(ws);
+    return;
+  }
   const int nz = ws.dims.nz;
   const std::uint32_t* bound = ws.sweep_bounds.data();
   std::atomic<long>& forward = ws.progress[std::size_t(t)].planes;

@@ -10,6 +10,10 @@ namespace flipcore {
 
 constexpr double kMicTau = 0.97;  // docs/method.md (0: plain IC(0))
 
+// The one-thread sweeps interleave up to this many independent rows
+// (PoissonWorkspace::sweep_groups, planned by plan_sweeps).
+constexpr int kSweepLanes = 4;
+
 // ws.precon = 1 / sqrt(e) of the modified incomplete Cholesky factor with
 // modification tau (0: IC(0)). `split_row` >= 0 (mic0_blocks): the
 // y-couplings between rows split_row - 1 and split_row count as absent, so the

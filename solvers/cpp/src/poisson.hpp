@@ -49,6 +49,12 @@ struct PoissonWorkspace {
   std::vector<int> part_rows;
   std::vector<std::uint32_t> row_unknowns;
   std::vector<std::uint32_t> sweep_bounds;
+  // One-thread MIC(0) sweeps (mic0.cpp plan_sweeps): the box rows (fixed y
+  // and z) holding unknowns, as compact ranges [begin, end) (2 entries each)
+  // in an order that respects the sweeps' dependencies, and the groups of
+  // rows swept interleaved (group g: rows [sweep_groups[g], sweep_groups[g + 1])).
+  std::vector<std::uint32_t> sweep_rows;
+  std::vector<std::uint32_t> sweep_groups;
   // mic0_blocks: per z plane, the compact bounds of the band rows (mic0.cpp plan_blocks).
   std::vector<std::uint32_t> block_bounds;
   std::vector<double> partial[3];
