@@ -78,9 +78,16 @@ template <int G, bool Update>
   double* w = ws.w.data();
   std::size_t common = row[1] - row[0];
   for (int g = 1; g < G; ++g) common = std::min<std::size_t>(common, row[2 * g + 1] - row[2 * g]);
+  const std::int32_t none = std::int32_t(ws.cells.size());
+  double west[G] = {};
   for (std::size_t e = 0; e < common; ++e) {
 #pragma GCC unroll 4
-    for (int g = 0; g < G; ++g) forward_one(nb, precon, r, w, row[2 * g] + e);
+    for (int g = 0; g < G; ++g) {
+      const std::size_t i = row[2 * g] + e;
+      const std::int32_t* k = nb + 6 * i;
+      const double wx = k[0] == none ? 0.0 : west[g];
+      west[g] = w[i] = (r[i] + precon[k[0]] * wx + precon[k[2]] * w[k[2]] + precon[k[4]] * w[k[4]]) * precon[i];
+    }
   }
   for (int g = 0; g < G; ++g)
     for (std::size_t i = row[2 * g] + common; i < row[2 * g + 1]; ++i) forward_one(nb, precon, r, w, i);
@@ -98,9 +105,17 @@ template <int G>
   for (int g = 1; g < G; ++g) common = std::min<std::size_t>(common, row[2 * g + 1] - row[2 * g]);
   for (int g = 0; g < G; ++g)
     for (std::size_t i = row[2 * g + 1]; i-- > row[2 * g] + common;) backward_one(nb, precon, q, z, i);
+  const std::int32_t none = std::int32_t(ws.cells.size());
+  double east[G];
+  for (int g = 0; g < G; ++g) east[g] = z[row[2 * g] + common];  // the tail's first, or the next row's
   for (std::size_t e = common; e-- > 0;) {
 #pragma GCC unroll 4
-    for (int g = 0; g < G; ++g) backward_one(nb, precon, q, z, row[2 * g] + e);
+    for (int g = 0; g < G; ++g) {
+      const std::size_t i = row[2 * g] + e;
+      const std::int32_t* k = nb + 6 * i;
+      const double zx = k[1] == none ? 0.0 : east[g];
+      east[g] = z[i] = (q[i] + precon[i] * (zx + z[k[3]] + z[k[5]])) * precon[i];
+    }
   }
 }
 
@@ -159,22 +174,30 @@ void count_rows(PoissonWorkspace& ws) {
 // Capacity for the whole box on first use, so later solves do not allocate.
 void plan_row_schedule(PoissonWorkspace& ws) {
   const int ny = ws.dims.ny, nz = ws.dims.nz;
-  const std::size_t blocks = std::size_t(nz + kSweepLanes - 1) / kSweepLanes;
+  const std::size_t nx = std::size_t(ws.dims.nx), blocks = std::size_t(nz + kSweepLanes - 1) / kSweepLanes;
   const std::size_t box_rows = std::size_t(ny) * std::size_t(nz);
   if (ws.sweep_rows.capacity() < 2 * box_rows) ws.sweep_rows.reserve(2 * box_rows);
   if (ws.sweep_groups.capacity() < blocks * std::size_t(ny + kSweepLanes - 1) + 1)
     ws.sweep_groups.reserve(blocks * std::size_t(ny + kSweepLanes - 1) + 1);
   ws.sweep_rows.clear();
   ws.sweep_groups.clear();
+  const std::uint32_t* cells = ws.cells.data();
+  const std::size_t m = ws.cells.size();
   for (int k0 = 0; k0 < nz; k0 += kSweepLanes) {
     const int lanes = std::min(kSweepLanes, nz - k0);
+    // at[b]: the first unknown of plane k0 + b's next row; each plane's rows
+    // come in order, so one pass over the block's unknowns finds them all.
+    std::uint32_t at[kSweepLanes];
+    for (int b = 0; b < lanes; ++b) at[b] = row_start(ws, k0 + b, 0);
     for (int step = 0; step < ny + lanes - 1; ++step) {
       const std::size_t first = ws.sweep_rows.size();
       for (int b = std::max(0, step - ny + 1); b < std::min(lanes, step + 1); ++b) {
-        const std::uint32_t begin = row_start(ws, k0 + b, step - b), end = row_start(ws, k0 + b, step - b + 1);
-        if (begin == end) continue;
+        const std::size_t next_row = (std::size_t(k0 + b) * std::size_t(ny) + std::size_t(step - b + 1)) * nx;
+        const std::uint32_t begin = at[b];
+        while (at[b] < m && cells[at[b]] < next_row) ++at[b];
+        if (at[b] == begin) continue;
         ws.sweep_rows.push_back(begin);
-        ws.sweep_rows.push_back(end);
+        ws.sweep_rows.push_back(at[b]);
       }
       if (ws.sweep_rows.size() > first) ws.sweep_groups.push_back(std::uint32_t(first / 2));
     }
@@ -215,12 +238,14 @@ void build_incomplete_cholesky(PoissonWorkspace& ws, double tau, int split_row) 
   }
 }
 
+namespace {
+
 // Splits the box's y rows into `parts` bands of about equal unknown counts and
 // records the compact range of every (z plane, band): band t of plane k needs
 // only band t-1 of plane k and its own band of plane k-1 (the -x, -y, -z
 // neighbours), so part t sweeps plane k once part t-1 has, a pipeline that
 // evaluates every unknown exactly as the one-thread sweep does.
-void plan_sweeps(PoissonWorkspace& ws, int parts) {
+void plan_pipeline(PoissonWorkspace& ws, int parts) {
   const Dims& d = ws.dims;
   const std::size_t m = ws.cells.size();
   ws.part_rows.assign(std::size_t(parts) + 1, d.ny);
@@ -238,7 +263,17 @@ void plan_sweeps(PoissonWorkspace& ws, int parts) {
     for (int t = 0; t < parts; ++t)
       ws.sweep_bounds[std::size_t(k) * parts + t] = row_start(ws, k, ws.part_rows[std::size_t(t)]);
   ws.sweep_bounds.back() = std::uint32_t(m);
-  if (parts == 1) plan_row_schedule(ws);
+}
+
+}  // namespace
+
+// One thread: the interleaved row schedule; more: the pipeline of y bands.
+void plan_sweeps(PoissonWorkspace& ws, int parts) {
+  if (parts == 1) {
+    plan_row_schedule(ws);
+  } else {
+    plan_pipeline(ws, parts);
+  }
   if (ws.progress_parts != parts) {
     ws.progress.reset(new PoissonWorkspace::Progress[std::size_t(2 * parts)]);
     ws.progress_parts = parts;
