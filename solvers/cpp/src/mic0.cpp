@@ -68,10 +68,8 @@ template <bool CutY = false>
 // Every unknown is computed by the same expression from the same inputs as in
 // the sequential sweep, so the bits cannot change. The CG update runs over
 // the group's rows first (their w still holds A z then).
-template <int G, bool Update>
-[[gnu::always_inline]] inline void forward_rows(PoissonWorkspace& ws, const std::uint32_t* row, CgUpdate u) {
-  if (Update)
-    for (int g = 0; g < G; ++g) apply_cg_update(ws, u, row[2 * g], row[2 * g + 1]);
+template <int G>
+[[gnu::always_inline]] inline void forward_rows(PoissonWorkspace& ws, const std::uint32_t* row) {
   const std::int32_t* nb = ws.neighbours.data();
   const double* precon = ws.precon.data();
   const double* r = ws.r.data();
@@ -120,12 +118,11 @@ template <int G>
 }
 
 // forward_rows / backward_rows for a group of `count` <= G rows.
-template <int G, bool Update>
-[[gnu::always_inline]] inline void forward_group(PoissonWorkspace& ws, const std::uint32_t* row, std::uint32_t count,
-                                                 CgUpdate u) {
+template <int G>
+[[gnu::always_inline]] inline void forward_group(PoissonWorkspace& ws, const std::uint32_t* row, std::uint32_t count) {
   if constexpr (G > 1)
-    if (count < G) return forward_group<G - 1, Update>(ws, row, count, u);
-  forward_rows<G, Update>(ws, row, u);
+    if (count < G) return forward_group<G - 1>(ws, row, count);
+  forward_rows<G>(ws, row);
 }
 
 template <int G>
@@ -135,12 +132,11 @@ template <int G>
   backward_rows<G>(ws, row);
 }
 
-template <bool Update>
-[[gnu::always_inline]] inline void forward_schedule(PoissonWorkspace& ws, CgUpdate u) {
+[[gnu::always_inline]] inline void forward_schedule(PoissonWorkspace& ws) {
   const std::uint32_t* group = ws.sweep_groups.data();
   const std::uint32_t* rows = ws.sweep_rows.data();
   for (std::size_t g = 0; g + 1 < ws.sweep_groups.size(); ++g)
-    forward_group<kSweepLanes, Update>(ws, rows + 2 * std::size_t(group[g]), group[g + 1] - group[g], u);
+    forward_group<kSweepLanes>(ws, rows + 2 * std::size_t(group[g]), group[g + 1] - group[g]);
 }
 
 [[gnu::always_inline]] inline void backward_schedule(PoissonWorkspace& ws) {
@@ -285,8 +281,8 @@ void plan_sweeps(PoissonWorkspace& ws, int parts) {
 FLIPBENCH_KERNEL void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep,
                                         const CgUpdate* update) {
   if (parts == 1) {  // one thread: the interleaved rows of plan_row_schedule
-    if (update) forward_schedule<true>(ws, *update);
-    else forward_schedule<false>(ws, CgUpdate{});
+    if (update) apply_cg_update(ws, *update, 0, ws.cells.size());
+    forward_schedule(ws);
     backward_schedule(ws);
     return;
   }

@@ -16,6 +16,7 @@ add_executable(flipcore_tests
   step_order_test.cpp
   still_tank_test.cpp
   stress_test.cpp
+  sweep_schedule_test.cpp
   threshold_test.cpp
   transfer_test.cpp
   walls_test.cpp)

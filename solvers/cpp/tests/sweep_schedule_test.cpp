@@ -1,0 +1,255 @@
+// The one-thread MIC(0) sweeps (mic0.cpp): the interleaved row schedule gives
+// the plain sequential sweep's bits on irregular masks, its every dependency is
+// checked on the coupling graph, and a schedule that breaks one is caught.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "mic0.hpp"
+#include "poisson.hpp"
+
+namespace flipcore {
+namespace {
+
+std::uint32_t next(std::uint32_t& seed) {
+  seed = seed * 1664525u + 1013904223u;
+  return seed >> 8;
+}
+
+// A 13 x 11 x 10 box with: holes (about one cell in six), rows cut ragged at
+// pseudo-random x, single-cell rows, an empty row, an empty plane (z = 4) and
+// a plane with one unknown (z = 6); some faces between two unknowns closed
+// (both sides' bits), so that couplings are missing inside rows too. The
+// outermost cells are never unknowns' neighbours across the box (no coupling
+// leaves the box, as in the solver's systems).
+void fill_irregular(PoissonWorkspace& ws, std::uint32_t seed) {
+  const Dims d{13, 11, 10};
+  ws.reset(d, 0.0);
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j) {
+      const int row_end = 3 + int(next(seed) % std::uint32_t(d.nx - 3));  // ragged
+      const bool single = next(seed) % 7 == 0;
+      const int single_at = 4 + int(next(seed) % 2);
+      for (int i = 0; i < d.nx; ++i) {
+        bool fluid = i < row_end && next(seed) % 6 != 0;
+        if (single) fluid = i == single_at;
+        if (k == 4 || (j == 5 && k == 2)) fluid = false;
+        if (k == 6) fluid = i == 6 && j == 6;
+        const std::size_t c = d.index(i, j, k);
+        ws.unknown[c] = fluid ? 1 : 0;
+        ws.b[c] = double(next(seed)) / double(1u << 24) - 0.5;
+      }
+    }
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
+        const std::size_t c = d.index(i, j, k);
+        for (int a = 0; a < 3; ++a) {
+          if (at[a] + 1 >= n[a]) continue;
+          // The face between c and its upper neighbour: open unless closed here.
+          if (next(seed) % 9 == 0) continue;
+          ws.open[c] |= neighbour_bit(a, 1);
+          ws.open[c + std::size_t(d.stride(a))] |= neighbour_bit(a, 0);
+        }
+      }
+  ws.finalize(1);
+}
+
+// The irregular system of `seed`, factored, with the CG vectors an
+// application reads and writes pseudo-random from `vectors` (w holds "A z of
+// the previous application", which the forward sweep overwrites).
+void prepare(PoissonWorkspace& ws, std::uint32_t seed, std::uint32_t vectors) {
+  fill_irregular(ws, seed);
+  build_incomplete_cholesky(ws, kMicTau);
+  const std::size_t m = ws.cells.size();
+  for (std::vector<double>* v : {&ws.r, &ws.z, &ws.s, &ws.q, &ws.w, &ws.xc})
+    for (std::size_t i = 0; i < m; ++i) (*v)[i] = double(next(vectors)) / double(1u << 23) - 1.0;
+}
+
+// The reference: the update on every unknown, then both sweeps over the
+// unknowns in index order, written out here from the preconditioner's formula.
+void sequential_application(PoissonWorkspace& ws, const CgUpdate* update) {
+  const std::size_t m = ws.cells.size();
+  if (update) apply_cg_update(ws, *update, 0, m);
+  const std::int32_t* nb = ws.neighbours.data();
+  const double* p = ws.precon.data();
+  double *w = ws.w.data(), *z = ws.z.data();
+  for (std::size_t i = 0; i < m; ++i) {
+    const std::int32_t* k = nb + 6 * i;
+    w[i] = (ws.r[i] + p[k[0]] * w[k[0]] + p[k[2]] * w[k[2]] + p[k[4]] * w[k[4]]) * p[i];
+  }
+  for (std::size_t i = m; i-- > 0;) {
+    const std::int32_t* k = nb + 6 * i;
+    z[i] = (w[i] + p[i] * (z[k[1]] + z[k[3]] + z[k[5]])) * p[i];
+  }
+}
+
+bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
+}
+
+using Group = std::vector<std::pair<std::uint32_t, std::uint32_t>>;  // rows [begin, end)
+
+std::vector<Group> groups_of(const PoissonWorkspace& ws) {
+  std::vector<Group> out;
+  for (std::size_t g = 0; g + 1 < ws.sweep_groups.size(); ++g) {
+    Group rows;
+    for (std::uint32_t r = ws.sweep_groups[g]; r < ws.sweep_groups[g + 1]; ++r)
+      rows.emplace_back(ws.sweep_rows[2 * r], ws.sweep_rows[2 * r + 1]);
+    out.push_back(rows);
+  }
+  return out;
+}
+
+void set_groups(PoissonWorkspace& ws, const std::vector<Group>& groups) {
+  ws.sweep_rows.clear();
+  ws.sweep_groups.clear();
+  for (const Group& g : groups) {
+    ws.sweep_groups.push_back(std::uint32_t(ws.sweep_rows.size() / 2));
+    for (const auto& [begin, end] : g) {
+      ws.sweep_rows.push_back(begin);
+      ws.sweep_rows.push_back(end);
+    }
+  }
+  ws.sweep_groups.push_back(std::uint32_t(ws.sweep_rows.size() / 2));
+}
+
+// Empty when the schedule is sound: every unknown in exactly one row, each row
+// one box row's unknowns, at most kSweepLanes rows a group, and every coupled
+// lower neighbour of an unknown (the forward sweep's inputs; the backward
+// sweep reads the upper ones in the reversed order) in an earlier group, or
+// earlier in the same row.
+std::string schedule_error(const PoissonWorkspace& ws) {
+  const std::size_t m = ws.cells.size(), nx = std::size_t(ws.dims.nx);
+  std::vector<long> group(m, -1), row(m, -1);
+  long rows = 0;
+  const std::vector<Group> groups = groups_of(ws);
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    if (groups[g].empty() || groups[g].size() > std::size_t(kSweepLanes)) return "group size";
+    for (const auto& [begin, end] : groups[g]) {
+      if (begin >= end || end > m) return "row bounds";
+      for (std::uint32_t i = begin; i < end; ++i) {
+        if (group[i] >= 0) return "unknown scheduled twice";
+        if (ws.cells[i] / nx != ws.cells[begin] / nx) return "row spans two box rows";
+        group[i] = long(g);
+        row[i] = rows;
+      }
+      if (begin > 0 && ws.cells[begin - 1] / nx == ws.cells[begin] / nx) return "row starts mid box row";
+      if (end < m && ws.cells[end] / nx == ws.cells[begin] / nx) return "row ends mid box row";
+      ++rows;
+    }
+  }
+  for (std::size_t i = 0; i < m; ++i) {
+    if (group[i] < 0) return "unknown not scheduled";
+    for (int a = 0; a < 3; ++a) {
+      const std::size_t n = std::size_t(ws.neighbours[6 * i + 2 * a]);
+      if (n == m) continue;
+      const bool before = group[n] < group[i] || (row[n] == row[i] && n < i);
+      if (!before) return "dependency broken";
+    }
+  }
+  return "";
+}
+
+TEST(SweepSchedule, InterleavedSweepsGiveTheSequentialBitsOnIrregularMasks) {
+  for (std::uint32_t seed : {7u, 8u, 9u}) {
+    PoissonWorkspace ws;
+    prepare(ws, seed, 0u);
+    ASSERT_GT(ws.cells.size(), 400u);
+    plan_sweeps(ws, 1);
+    EXPECT_EQ(schedule_error(ws), "");
+    // The mask has what it promises: ragged and single-cell rows, groups of
+    // every size up to kSweepLanes, and groups whose rows differ in length
+    // (the tails of forward_rows / backward_rows).
+    std::vector<int> sizes(kSweepLanes + 1, 0);
+    int ragged = 0, single = 0;
+    for (const Group& g : groups_of(ws)) {
+      ++sizes[g.size()];
+      std::uint32_t shortest = ~0u, longest = 0;
+      for (const auto& [begin, end] : g) {
+        shortest = std::min(shortest, end - begin);
+        longest = std::max(longest, end - begin);
+        single += end - begin == 1;
+      }
+      ragged += shortest != longest;
+    }
+    for (int n = 1; n <= kSweepLanes; ++n) EXPECT_GT(sizes[std::size_t(n)], 0) << n;
+    EXPECT_GT(ragged, 10);
+    EXPECT_GT(single, 5);
+    for (const bool with_update : {false, true}) {
+      const CgUpdate step{0.37, 0.61};
+      PoissonWorkspace reference;
+      prepare(ws, seed, seed + 100);
+      prepare(reference, seed, seed + 100);
+      plan_sweeps(ws, 1);
+      sequential_application(reference, with_update ? &step : nullptr);
+      precondition_part(ws, 0, 1, 0, with_update ? &step : nullptr);
+      for (std::vector<double> PoissonWorkspace::*v :
+           {&PoissonWorkspace::w, &PoissonWorkspace::z, &PoissonWorkspace::r, &PoissonWorkspace::s,
+            &PoissonWorkspace::q, &PoissonWorkspace::xc})
+        EXPECT_TRUE(same_bits(ws.*v, reference.*v)) << "seed " << seed << " update " << with_update;
+    }
+  }
+}
+
+// The check and the comparison above can fail: swapping the first two groups
+// (the corner row, then the rows that read it) breaks a dependency, which the
+// schedule check reports and which changes the forward result; moving a row
+// into the group of the row it reads is caught too.
+TEST(SweepSchedule, ABrokenDependencyIsCaught) {
+  PoissonWorkspace ws, reference;
+  prepare(ws, 7u, 3u);
+  prepare(reference, 7u, 3u);
+  plan_sweeps(ws, 1);
+  ASSERT_EQ(schedule_error(ws), "");
+  std::vector<Group> groups = groups_of(ws);
+  ASSERT_GE(groups.size(), 3u);
+
+  std::vector<Group> swapped = groups;
+  std::swap(swapped[0], swapped[1]);
+  set_groups(ws, swapped);
+  EXPECT_EQ(schedule_error(ws), "dependency broken");
+  sequential_application(reference, nullptr);
+  precondition_part(ws, 0, 1, 0, nullptr);
+  EXPECT_FALSE(same_bits(ws.w, reference.w));
+
+  // The first group that reads a row of the one before it, merged into it.
+  std::vector<Group> merged = groups;
+  bool done = false;
+  for (std::size_t g = 1; g < merged.size() && !done; ++g) {
+    if (merged[g - 1].size() + merged[g].size() > std::size_t(kSweepLanes)) continue;
+    merged[g - 1].insert(merged[g - 1].end(), merged[g].begin(), merged[g].end());
+    merged.erase(merged.begin() + std::ptrdiff_t(g));
+    done = true;
+  }
+  ASSERT_TRUE(done);
+  set_groups(ws, merged);
+  EXPECT_EQ(schedule_error(ws), "dependency broken");
+}
+
+// The schedule's capacity covers the whole box on first use: planning a
+// fuller system of the same box afterwards does not reallocate.
+TEST(SweepSchedule, PlanningAgainKeepsItsCapacity) {
+  PoissonWorkspace ws;
+  fill_irregular(ws, 7u);
+  plan_sweeps(ws, 1);
+  const std::uint32_t* rows = ws.sweep_rows.data();
+  const std::uint32_t* groups = ws.sweep_groups.data();
+  ws.reset(ws.dims, 0.0);
+  std::fill(ws.unknown.begin(), ws.unknown.end(), std::uint8_t(1));
+  ws.finalize(1);
+  plan_sweeps(ws, 1);
+  EXPECT_EQ(ws.sweep_rows.data(), rows);
+  EXPECT_EQ(ws.sweep_groups.data(), groups);
+  EXPECT_EQ(ws.sweep_rows.size(), 2u * std::size_t(ws.dims.ny) * std::size_t(ws.dims.nz));
+  EXPECT_EQ(schedule_error(ws), "");
+}
+
+}  // namespace
+}  // namespace flipcore
