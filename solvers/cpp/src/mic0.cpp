@@ -68,8 +68,10 @@ template <bool CutY = false>
 // Every unknown is computed by the same expression from the same inputs as in
 // the sequential sweep, so the bits cannot change. The CG update runs over
 // the group's rows first (their w still holds A z then).
-template <int G>
-[[gnu::always_inline]] inline void forward_rows(PoissonWorkspace& ws, const std::uint32_t* row) {
+template <int G, bool Update>
+[[gnu::always_inline]] inline void forward_rows(PoissonWorkspace& ws, const std::uint32_t* row, CgUpdate u) {
+  if (Update)
+    for (int g = 0; g < G; ++g) apply_cg_update(ws, u, row[2 * g], row[2 * g + 1]);
   const std::int32_t* nb = ws.neighbours.data();
   const double* precon = ws.precon.data();
   const double* r = ws.r.data();
@@ -117,33 +119,21 @@ template <int G>
   }
 }
 
-// forward_rows / backward_rows for a group of `count` <= G rows.
-template <int G>
-[[gnu::always_inline]] inline void forward_group(PoissonWorkspace& ws, const std::uint32_t* row, std::uint32_t count) {
+// forward_rows / backward_rows for a group of `count` <= G rows (none: a
+// wavefront step with no unknowns).
+template <int G, bool Update>
+[[gnu::always_inline]] inline void forward_group(PoissonWorkspace& ws, const std::uint32_t* row, std::uint32_t count,
+                                                 CgUpdate u) {
   if constexpr (G > 1)
-    if (count < G) return forward_group<G - 1>(ws, row, count);
-  forward_rows<G>(ws, row);
+    if (count < G) return forward_group<G - 1, Update>(ws, row, count, u);
+  if (count > 0) forward_rows<G, Update>(ws, row, u);
 }
 
 template <int G>
 [[gnu::always_inline]] inline void backward_group(PoissonWorkspace& ws, const std::uint32_t* row, std::uint32_t count) {
   if constexpr (G > 1)
     if (count < G) return backward_group<G - 1>(ws, row, count);
-  backward_rows<G>(ws, row);
-}
-
-[[gnu::always_inline]] inline void forward_schedule(PoissonWorkspace& ws) {
-  const std::uint32_t* group = ws.sweep_groups.data();
-  const std::uint32_t* rows = ws.sweep_rows.data();
-  for (std::size_t g = 0; g + 1 < ws.sweep_groups.size(); ++g)
-    forward_group<kSweepLanes>(ws, rows + 2 * std::size_t(group[g]), group[g + 1] - group[g]);
-}
-
-[[gnu::always_inline]] inline void backward_schedule(PoissonWorkspace& ws) {
-  const std::uint32_t* group = ws.sweep_groups.data();
-  const std::uint32_t* rows = ws.sweep_rows.data();
-  for (std::size_t g = ws.sweep_groups.size() - 1; g-- > 0;)
-    backward_group<kSweepLanes>(ws, rows + 2 * std::size_t(group[g]), group[g + 1] - group[g]);
+  if (count > 0) backward_rows<G>(ws, row);
 }
 
 // Compact index of the first unknown at or after box row `j` of plane `k`.
@@ -160,44 +150,54 @@ void count_rows(PoissonWorkspace& ws) {
   for (const std::uint32_t c : ws.cells) ++ws.row_unknowns[(c / nx) % ny];
 }
 
-// The one-thread schedule: the planes in blocks of kSweepLanes, and in each
-// block a wavefront skewed by one row per plane, whose step t sweeps row
-// t - b of plane k0 + b for every plane b of the block. Row (j, k) needs
-// rows (j - 1, k) and (j, k - 1) forward (and (j + 1, k), (j, k + 1)
-// backward, the schedule reversed): the first is one step earlier, the second
-// one step earlier in the same block or in the block before, so the rows of a
-// step are independent. A block keeps its planes' data streaming in order.
-// Capacity for the whole box on first use, so later solves do not allocate.
-void plan_row_schedule(PoissonWorkspace& ws) {
+// The sweep schedule of `parts` parts, each a band of y rows
+// [part_rows[t], part_rows[t + 1]): the planes in blocks of kSweepLanes, and
+// in each block a wavefront skewed by one row per plane, whose step `step`
+// sweeps band row step - b of plane k0 + b for every plane b of the block (a
+// band of h rows has h + lanes - 1 steps, some maybe without unknowns). Row
+// (j, k) needs rows (j - 1, k) and (j, k - 1) forward ((j + 1, k) and
+// (j, k + 1) backward, the schedule reversed): the first is one step earlier
+// or, for the band's first row, in the band below (precondition_part waits
+// for it), the second one step earlier in the same block or in the block
+// before, so the rows of a step are independent. A block keeps its planes'
+// data streaming in order. Part t's groups start at sweep_part_groups[t],
+// block B's h + kSweepLanes - 1 groups after block B - 1's. Capacity for the
+// whole box on first use, so later solves do not allocate.
+void plan_schedule(PoissonWorkspace& ws, int parts) {
   const int ny = ws.dims.ny, nz = ws.dims.nz;
   const std::size_t nx = std::size_t(ws.dims.nx), blocks = std::size_t(nz + kSweepLanes - 1) / kSweepLanes;
   const std::size_t box_rows = std::size_t(ny) * std::size_t(nz);
+  const std::size_t most_groups = blocks * std::size_t(ny + parts * (kSweepLanes - 1)) + 1;
   if (ws.sweep_rows.capacity() < 2 * box_rows) ws.sweep_rows.reserve(2 * box_rows);
-  if (ws.sweep_groups.capacity() < blocks * std::size_t(ny + kSweepLanes - 1) + 1)
-    ws.sweep_groups.reserve(blocks * std::size_t(ny + kSweepLanes - 1) + 1);
+  if (ws.sweep_groups.capacity() < most_groups) ws.sweep_groups.reserve(most_groups);
   ws.sweep_rows.clear();
   ws.sweep_groups.clear();
+  ws.sweep_part_groups.resize(std::size_t(parts) + 1);
   const std::uint32_t* cells = ws.cells.data();
   const std::size_t m = ws.cells.size();
-  for (int k0 = 0; k0 < nz; k0 += kSweepLanes) {
-    const int lanes = std::min(kSweepLanes, nz - k0);
-    // at[b]: the first unknown of plane k0 + b's next row; each plane's rows
-    // come in order, so one pass over the block's unknowns finds them all.
-    std::uint32_t at[kSweepLanes];
-    for (int b = 0; b < lanes; ++b) at[b] = row_start(ws, k0 + b, 0);
-    for (int step = 0; step < ny + lanes - 1; ++step) {
-      const std::size_t first = ws.sweep_rows.size();
-      for (int b = std::max(0, step - ny + 1); b < std::min(lanes, step + 1); ++b) {
-        const std::size_t next_row = (std::size_t(k0 + b) * std::size_t(ny) + std::size_t(step - b + 1)) * nx;
-        const std::uint32_t begin = at[b];
-        while (at[b] < m && cells[at[b]] < next_row) ++at[b];
-        if (at[b] == begin) continue;
-        ws.sweep_rows.push_back(begin);
-        ws.sweep_rows.push_back(at[b]);
+  for (int t = 0; t < parts; ++t) {
+    ws.sweep_part_groups[std::size_t(t)] = std::uint32_t(ws.sweep_groups.size());
+    const int j0 = ws.part_rows[std::size_t(t)], h = ws.part_rows[std::size_t(t) + 1] - j0;
+    for (int k0 = 0; k0 < nz; k0 += kSweepLanes) {
+      const int lanes = std::min(kSweepLanes, nz - k0);
+      // at[b]: the first unknown of plane k0 + b's next band row; each plane's
+      // rows come in order, so one pass over the band's unknowns finds them all.
+      std::uint32_t at[kSweepLanes];
+      for (int b = 0; b < lanes; ++b) at[b] = row_start(ws, k0 + b, j0);
+      for (int step = 0; step < h + lanes - 1; ++step) {
+        ws.sweep_groups.push_back(std::uint32_t(ws.sweep_rows.size() / 2));
+        for (int b = std::max(0, step - h + 1); b < std::min(lanes, step + 1); ++b) {
+          const std::size_t next_row = (std::size_t(k0 + b) * std::size_t(ny) + std::size_t(j0 + step - b + 1)) * nx;
+          const std::uint32_t begin = at[b];
+          while (at[b] < m && cells[at[b]] < next_row) ++at[b];
+          if (at[b] == begin) continue;
+          ws.sweep_rows.push_back(begin);
+          ws.sweep_rows.push_back(at[b]);
+        }
       }
-      if (ws.sweep_rows.size() > first) ws.sweep_groups.push_back(std::uint32_t(first / 2));
     }
   }
+  ws.sweep_part_groups[std::size_t(parts)] = std::uint32_t(ws.sweep_groups.size());
   ws.sweep_groups.push_back(std::uint32_t(ws.sweep_rows.size() / 2));
 }
 
@@ -236,40 +236,33 @@ void build_incomplete_cholesky(PoissonWorkspace& ws, double tau, int split_row) 
 
 namespace {
 
-// Splits the box's y rows into `parts` bands of about equal unknown counts and
-// records the compact range of every (z plane, band): band t of plane k needs
-// only band t-1 of plane k and its own band of plane k-1 (the -x, -y, -z
-// neighbours), so part t sweeps plane k once part t-1 has, a pipeline that
-// evaluates every unknown exactly as the one-thread sweep does.
-void plan_pipeline(PoissonWorkspace& ws, int parts) {
+// Splits the box's y rows into `parts` bands of about equal unknown counts
+// (cut at the cumulative quantiles of the unknowns per row, summed over the
+// planes), each at least one row (parts <= ny: solve_pcg).
+void split_bands(PoissonWorkspace& ws, int parts) {
   const Dims& d = ws.dims;
   const std::size_t m = ws.cells.size();
   ws.part_rows.assign(std::size_t(parts) + 1, d.ny);
   ws.part_rows[0] = 0;
-  // Unknowns per y row, summed over the planes, then cut at the cumulative quantiles.
-  count_rows(ws);
-  double running = 0.0;
-  int part = 1;
-  for (int j = 0; j < d.ny && part < parts; ++j) {
-    running += ws.row_unknowns[std::size_t(j)];
-    while (part < parts && running >= double(m) * part / parts) ws.part_rows[std::size_t(part++)] = j + 1;
+  if (parts > 1) {
+    count_rows(ws);
+    double running = 0.0;
+    int part = 1;
+    for (int j = 0; j < d.ny && part < parts; ++j) {
+      running += ws.row_unknowns[std::size_t(j)];
+      while (part < parts && running >= double(m) * part / parts) ws.part_rows[std::size_t(part++)] = j + 1;
+    }
   }
-  ws.sweep_bounds.resize(std::size_t(d.nz) * parts + 1);
-  for (int k = 0; k < d.nz; ++k)
-    for (int t = 0; t < parts; ++t)
-      ws.sweep_bounds[std::size_t(k) * parts + t] = row_start(ws, k, ws.part_rows[std::size_t(t)]);
-  ws.sweep_bounds.back() = std::uint32_t(m);
+  for (int t = 1; t < parts; ++t)
+    ws.part_rows[std::size_t(t)] =
+        std::min(std::max(ws.part_rows[std::size_t(t)], ws.part_rows[std::size_t(t) - 1] + 1), d.ny - (parts - t));
 }
 
 }  // namespace
 
-// One thread: the interleaved row schedule; more: the pipeline of y bands.
 void plan_sweeps(PoissonWorkspace& ws, int parts) {
-  if (parts == 1) {
-    plan_row_schedule(ws);
-  } else {
-    plan_pipeline(ws, parts);
-  }
+  split_bands(ws, parts);
+  plan_schedule(ws, parts);
   if (ws.progress_parts != parts) {
     ws.progress.reset(new PoissonWorkspace::Progress[std::size_t(2 * parts)]);
     ws.progress_parts = parts;
@@ -277,31 +270,55 @@ void plan_sweeps(PoissonWorkspace& ws, int parts) {
   for (int t = 0; t < 2 * parts; ++t) ws.progress[std::size_t(t)].planes.store(0, std::memory_order_relaxed);
 }
 
-// Part `t` of the `sweep`-th preconditioner application (counted from 0).
+// Part `t` of the `sweep`-th preconditioner application (counted from 0):
+// its band's groups, block by block (plan_schedule). The progress counters
+// count wavefront steps, `stride` per block and `blocks` blocks per sweep.
+// Forward, step `step` < lanes sweeps the band's first row of plane
+// k0 + step, which reads the last row of the band below in that plane: its
+// part's step h_below - 1 + step. Backward, the band's last row of plane
+// k0 + b (step h - 1 + b) reads the first row of the band above: its part's
+// step b, the (h_above + lanes - 1 - b)-th it sweeps in the block.
 FLIPBENCH_KERNEL void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep,
                                         const CgUpdate* update) {
-  if (parts == 1) {  // one thread: the interleaved rows of plan_row_schedule
-    if (update) apply_cg_update(ws, *update, 0, ws.cells.size());
-    forward_schedule(ws);
-    backward_schedule(ws);
-    return;
-  }
   const int nz = ws.dims.nz;
-  const std::uint32_t* bound = ws.sweep_bounds.data();
+  const long blocks = (nz + kSweepLanes - 1) / kSweepLanes, stride = ws.dims.ny + kSweepLanes;
+  const int* band = ws.part_rows.data() + t;
+  const int h = band[1] - band[0];
+  const int h_below = t > 0 ? band[0] - band[-1] : 0, h_above = t + 1 < parts ? band[2] - band[1] : 0;
+  const std::uint32_t* group = ws.sweep_groups.data() + ws.sweep_part_groups[std::size_t(t)];
+  const std::uint32_t* rows = ws.sweep_rows.data();
   std::atomic<long>& forward = ws.progress[std::size_t(t)].planes;
   std::atomic<long>& backward = ws.progress[std::size_t(parts + t)].planes;
-  const long done_before = sweep * nz;
-  for (int k = 0; k < nz; ++k) {
-    if (t > 0) wait_for(ws.progress[std::size_t(t - 1)].planes, done_before + k + 1);
-    const std::size_t at = std::size_t(k) * parts + t;
-    forward_sweep(ws, bound[at], bound[at + 1], update);
-    forward.store(done_before + k + 1, std::memory_order_release);
+  // One part: the update as one pass over all unknowns (w is A z everywhere
+  // until the sweep starts); more: each row's just before it is swept.
+  const bool per_row = update && parts > 1;
+  if (update && parts == 1) apply_cg_update(ws, *update, 0, ws.cells.size());
+  const CgUpdate u = update ? *update : CgUpdate{};
+  for (long block = 0; block < blocks; ++block) {
+    const int lanes = std::min<int>(kSweepLanes, nz - int(block) * kSweepLanes);
+    const long done = (sweep * blocks + block) * stride;
+    const std::uint32_t* g = group + block * (h + kSweepLanes - 1);
+    for (int step = 0; step < h + lanes - 1; ++step) {
+      if (t > 0 && step < lanes) wait_for(ws.progress[std::size_t(t - 1)].planes, done + h_below + step);
+      const std::uint32_t* row = rows + 2 * std::size_t(g[step]);
+      if (per_row) forward_group<kSweepLanes, true>(ws, row, g[step + 1] - g[step], u);
+      else forward_group<kSweepLanes, false>(ws, row, g[step + 1] - g[step], u);
+      if (parts > 1) forward.store(done + step + 1, std::memory_order_release);
+    }
   }
-  for (int k = nz; k-- > 0;) {
-    if (t + 1 < parts) wait_for(ws.progress[std::size_t(parts + t + 1)].planes, done_before + (nz - k));
-    const std::size_t at = std::size_t(k) * parts + t;
-    backward_sweep(ws, bound[at], bound[at + 1]);
-    backward.store(done_before + (nz - k), std::memory_order_release);
+  for (long back = 0; back < blocks; ++back) {
+    const long block = blocks - 1 - back;
+    const int lanes = std::min<int>(kSweepLanes, nz - int(block) * kSweepLanes);
+    const long done = (sweep * blocks + back) * stride;
+    const std::uint32_t* g = group + block * (h + kSweepLanes - 1);
+    const int steps = h + lanes - 1;
+    for (int step = steps; step-- > 0;) {
+      const int b = step - (h - 1);
+      if (t + 1 < parts && b >= 0 && b < lanes)
+        wait_for(ws.progress[std::size_t(parts + t + 1)].planes, done + (h_above + lanes - 1) - b);
+      backward_group<kSweepLanes>(ws, rows + 2 * std::size_t(g[step]), g[step + 1] - g[step]);
+      if (parts > 1) backward.store(done + (steps - step), std::memory_order_release);
+    }
   }
 }
 

@@ -61,8 +61,9 @@ std::size_t capacity_bytes(const std::vector<T>& v) {
 std::size_t memory_bytes(const PoissonWorkspace& ws) {
   std::size_t total = capacity_bytes(ws.open) + capacity_bytes(ws.unknown) + capacity_bytes(ws.cells) +
                       capacity_bytes(ws.compact) + capacity_bytes(ws.neighbours) + capacity_bytes(ws.part_rows) +
-                      capacity_bytes(ws.row_unknowns) + capacity_bytes(ws.sweep_bounds) + capacity_bytes(ws.block_bounds) +
+                      capacity_bytes(ws.row_unknowns) + capacity_bytes(ws.block_bounds) +
                       capacity_bytes(ws.sweep_rows) + capacity_bytes(ws.sweep_groups) +
+                      capacity_bytes(ws.sweep_part_groups) +
                       std::size_t(2 * ws.progress_parts) * sizeof(PoissonWorkspace::Progress);
   for (const std::vector<double>* v : {&ws.x, &ws.b, &ws.diagonal, &ws.precon, &ws.xc, &ws.bc, &ws.r, &ws.z, &ws.s,
                                        &ws.q, &ws.w, &ws.partial[0], &ws.partial[1], &ws.partial[2]})

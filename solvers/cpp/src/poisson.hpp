@@ -43,18 +43,17 @@ struct PoissonWorkspace {
   // CG vectors (Chronopoulos-Gear, poisson.cpp): x, r, z = M^-1 r, w = A z,
   // the direction s and q = A s; w also holds the forward sweep's result.
   std::vector<double> diagonal, precon, xc, bc, r, z, s, q, w;
-  // Parallel solve: the split of the box's y rows between the sweep pipeline's
-  // parts, the compact range of each (z plane, part), per-block dot partials
-  // and each part's progress through the sweeps.
+  // MIC(0) sweeps (mic0.cpp plan_sweeps): the split of the box's y rows
+  // between the parts (threads), the unknowns per y row; the box rows (fixed y
+  // and z) with unknowns as compact ranges [begin, end) (2 entries each), in
+  // groups of mutually independent rows swept interleaved (group g: rows
+  // [sweep_groups[g], sweep_groups[g + 1])), each part's first group; per-block
+  // dot partials and each part's progress through the sweeps.
   std::vector<int> part_rows;
   std::vector<std::uint32_t> row_unknowns;
-  std::vector<std::uint32_t> sweep_bounds;
-  // One-thread MIC(0) sweeps (mic0.cpp plan_sweeps): the box rows (fixed y
-  // and z) holding unknowns, as compact ranges [begin, end) (2 entries each)
-  // in an order that respects the sweeps' dependencies, and the groups of
-  // rows swept interleaved (group g: rows [sweep_groups[g], sweep_groups[g + 1])).
   std::vector<std::uint32_t> sweep_rows;
   std::vector<std::uint32_t> sweep_groups;
+  std::vector<std::uint32_t> sweep_part_groups;
   // mic0_blocks: per z plane, the compact bounds of the band rows (mic0.cpp plan_blocks).
   std::vector<std::uint32_t> block_bounds;
   std::vector<double> partial[3];

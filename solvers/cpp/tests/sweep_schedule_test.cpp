@@ -4,9 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdint>
 #include <cstring>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -120,8 +122,9 @@ void set_groups(PoissonWorkspace& ws, const std::vector<Group>& groups) {
   ws.sweep_groups.push_back(std::uint32_t(ws.sweep_rows.size() / 2));
 }
 
-// Empty when the schedule is sound: every unknown in exactly one row, each row
-// one box row's unknowns, at most kSweepLanes rows a group, and every coupled
+// Empty when the one-part schedule is sound: every unknown in exactly one
+// row, each row one box row's unknowns, at most kSweepLanes rows a group (a
+// wavefront step may have none), and every coupled
 // lower neighbour of an unknown (the forward sweep's inputs; the backward
 // sweep reads the upper ones in the reversed order) in an earlier group, or
 // earlier in the same row.
@@ -131,7 +134,7 @@ std::string schedule_error(const PoissonWorkspace& ws) {
   long rows = 0;
   const std::vector<Group> groups = groups_of(ws);
   for (std::size_t g = 0; g < groups.size(); ++g) {
-    if (groups[g].empty() || groups[g].size() > std::size_t(kSweepLanes)) return "group size";
+    if (groups[g].size() > std::size_t(kSweepLanes)) return "group size";
     for (const auto& [begin, end] : groups[g]) {
       if (begin >= end || end > m) return "row bounds";
       for (std::uint32_t i = begin; i < end; ++i) {
@@ -195,6 +198,39 @@ TEST(SweepSchedule, InterleavedSweepsGiveTheSequentialBitsOnIrregularMasks) {
             &PoissonWorkspace::q, &PoissonWorkspace::xc})
         EXPECT_TRUE(same_bits(ws.*v, reference.*v)) << "seed " << seed << " update " << with_update;
     }
+  }
+}
+
+// The pipelined sweeps of 2 and 3 parts (threads, each a band of y rows
+// waiting on its neighbours' progress) give the same bits too, over three
+// applications (the progress counters run on across them).
+TEST(SweepSchedule, PipelinedPartsGiveTheSequentialBits) {
+  for (const int parts : {2, 3}) {
+    PoissonWorkspace ws, reference;
+    prepare(ws, 8u, 5u);
+    prepare(reference, 8u, 5u);
+    plan_sweeps(ws, parts);
+    ASSERT_EQ(ws.part_rows.size(), std::size_t(parts) + 1);
+    for (int t = 0; t < parts; ++t) EXPECT_LT(ws.part_rows[std::size_t(t)], ws.part_rows[std::size_t(t) + 1]);
+    const CgUpdate step{0.37, 0.61};
+    for (long sweep = 0; sweep < 3; ++sweep) sequential_application(reference, &step);
+    for (long sweep = 0; sweep < 3; ++sweep) {
+      std::vector<std::thread> team;
+      // The lowest band starts late, so that a part that did not wait for
+      // the band below would read rows not yet swept (the backward sweep's
+      // waits are exercised anyway: the upper bands finish their forward
+      // sweeps last).
+      for (int t = 0; t < parts; ++t)
+        team.emplace_back([&, t] {
+          if (t == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+          precondition_part(ws, t, parts, sweep, &step);
+        });
+      for (std::thread& member : team) member.join();
+    }
+    for (std::vector<double> PoissonWorkspace::*v :
+         {&PoissonWorkspace::w, &PoissonWorkspace::z, &PoissonWorkspace::r, &PoissonWorkspace::s,
+          &PoissonWorkspace::q, &PoissonWorkspace::xc})
+      EXPECT_TRUE(same_bits(ws.*v, reference.*v)) << parts << " parts";
   }
 }
 
