@@ -11,16 +11,21 @@ namespace {
 
 constexpr double kMicSafety = 0.25;  // sigma: fall back to the plain diagonal below this
 
-// z = M^-1 r with M = (L D^-1/2)(L D^-1/2)^T. Uncoupled neighbours point at
-// the zero sentinel (precon, w and z are 0 there); w holds the forward result
-// (A z of the previous application is read by the update of a stage or row
-// before its sweep overwrites it). Inlined into precondition_part, so that its
-// target clones (dispatch.hpp) compile the sweeps and the update loop for
-// their CPU. Unknown i reads the results of its -x, -y, -z neighbours
-// (forward) or +x, +y, +z neighbours (backward): a chain of five dependent
-// floating-point operations through its x neighbour, just computed, so a sweep
-// over the unknowns in order waits on that latency, not on the core's
-// throughput (forward_rows overlaps several rows' chains instead).
+// z = M^-1 r with M = (L D^-1/2)(L D^-1/2)^T, one unknown at a time.
+// Uncoupled neighbours point at the zero sentinel (precon, w and z are 0
+// there); w holds the forward result (A z of the previous application is read
+// by the CG update of an unknown before its sweep overwrites it). Inlined into
+// precondition_part and precondition_blocks, so that their target clones
+// (dispatch.hpp) compile the sweeps and the update loop for their CPU.
+// Unknown i reads the results of its -x, -y, -z neighbours (forward) or +x,
+// +y, +z neighbours (backward); through its x neighbour, computed just before
+// it in index order, that is a chain of five dependent floating-point
+// operations (mul, add, add, add, mul forward; add, add, mul, add, mul
+// backward) plus a store-to-load forward per unknown, some 5 ns. A sweep in
+// index order waits on that latency: 2.9 ns per unknown (the core overlaps
+// about two consecutive rows by itself) against 1.2 ns with the chain cut, on
+// a 25^3 box here. So the sweeps run independent rows interleaved instead
+// (forward_rows, plan_schedule).
 // CutY (mic0_blocks, the rows next to the band boundary): the -y coupling
 // (forward) or +y coupling (backward) counts as absent.
 template <bool CutY = false>
@@ -39,8 +44,8 @@ template <bool CutY = false>
   else z[i] = (q[i] + precon[i] * (z[k[1]] + z[k[3]] + z[k[5]])) * precon[i];
 }
 
-// The forward sweep over the unknowns [begin, end) in order (one pipeline
-// stage of the multi-thread sweeps, or a mic0_blocks band).
+// The forward sweep over the unknowns [begin, end) in index order (the
+// rows of a mic0_blocks band).
 template <bool Update, bool CutY = false>
 [[gnu::always_inline]] inline void forward_sweep_impl(PoissonWorkspace& ws, std::size_t begin, std::size_t end, CgUpdate u) {
   if (Update) apply_cg_update(ws, u, begin, end);
@@ -61,13 +66,17 @@ template <bool CutY = false>
     backward_one<CutY>(ws.neighbours.data(), ws.precon.data(), ws.w.data(), ws.z.data(), i);
 }
 
-// One group of G mutually independent rows of the one-thread schedule
-// (`row`: G pairs begin, end): the unknowns at offset e of every row are
-// swept in turn, so the core works on G dependency chains at once, each row
-// still in order; a row longer than the group's shortest finishes on its own.
-// Every unknown is computed by the same expression from the same inputs as in
-// the sequential sweep, so the bits cannot change. The CG update runs over
-// the group's rows first (their w still holds A z then).
+// One group of G mutually independent rows of the schedule (`row`: G pairs
+// begin, end): the unknowns at offset e of every row are swept in turn, so the
+// core works on G dependency chains at once, each row still in order; a row
+// longer than the group's shortest finishes on its own. Every unknown is
+// computed by the same expression from the same inputs as in the sequential
+// sweep, so the bits cannot change. The x neighbour's result is carried in a
+// register (`west`): a coupled -x neighbour of an unknown that is not its
+// row's first is the unknown just before it (couplings join box neighbours,
+// none leaves the box), so it is the previous value or the sentinel's 0. With
+// Update the CG update runs over the group's rows first (their w still holds
+// A z then).
 template <int G, bool Update>
 [[gnu::always_inline]] inline void forward_rows(PoissonWorkspace& ws, const std::uint32_t* row, CgUpdate u) {
   if (Update)
@@ -94,7 +103,7 @@ template <int G, bool Update>
 }
 
 // The same group backwards: the tails first, then the common part, each row
-// from its end.
+// from its end, carrying the +x neighbour's result (`east`).
 template <int G>
 [[gnu::always_inline]] inline void backward_rows(PoissonWorkspace& ws, const std::uint32_t* row) {
   const std::int32_t* nb = ws.neighbours.data();

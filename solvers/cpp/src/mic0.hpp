@@ -1,17 +1,21 @@
 #pragma once
 // The MIC(0) / IC(0) preconditioner of the CG solve (poisson.cpp): the
 // incomplete Cholesky factor of a finalized workspace and its application,
-// z = M^-1 r, as forward and backward sweeps pipelined across the solve's
-// threads so that every part evaluates every unknown exactly as the
-// one-thread sweep does.
+// z = M^-1 r, as forward and backward sweeps that evaluate every unknown
+// exactly as the sweeps in index order do, but in another order: box rows
+// (fixed y, z) of a block of kSweepLanes planes swept as a skewed wavefront,
+// the independent rows of a step interleaved so that the core overlaps their
+// latency chains, and with several threads each sweeping its band of y rows
+// so, pipelined behind the band below (forward) or above (backward).
 #include "poisson.hpp"
 
 namespace flipcore {
 
 constexpr double kMicTau = 0.97;  // docs/method.md (0: plain IC(0))
 
-// The one-thread sweeps interleave up to this many independent rows
-// (PoissonWorkspace::sweep_groups, planned by plan_sweeps).
+// The sweeps interleave up to this many independent rows, one per plane of a
+// block (PoissonWorkspace::sweep_groups, planned by plan_sweeps; 2, 3, 6 and
+// 8 measured slower on a 25^3 box).
 constexpr int kSweepLanes = 4;
 
 // ws.precon = 1 / sqrt(e) of the modified incomplete Cholesky factor with
@@ -27,8 +31,9 @@ void build_incomplete_cholesky(PoissonWorkspace& ws, double tau, int split_row =
 // before build_incomplete_cholesky.
 int plan_blocks(PoissonWorkspace& ws);
 
-// The sweep pipeline of `parts` threads; once per solve, before the first
-// precondition_part.
+// The sweep schedule of `parts` threads (one band of y rows each, about equal
+// unknown counts) and their progress counters; once per solve, before the
+// first precondition_part.
 void plan_sweeps(PoissonWorkspace& ws, int parts);
 
 // One CG step on unknown i, fused into the sweep that first reads r[i]
@@ -39,9 +44,10 @@ struct CgUpdate {
 };
 
 // On the unknowns [begin, end), as one loop over the raw arrays (vectorised:
-// the arrays are distinct). The MIC(0) forward sweep runs it over each
-// pipeline stage just before sweeping it (the stage is then in L1); the
-// multigrid and unpreconditioned solves over each thread's share.
+// the arrays are distinct). The MIC(0) forward sweep runs it over all
+// unknowns before sweeping (one thread), over each row group just before
+// sweeping it (several) or over each mic0_blocks stage; the multigrid and
+// unpreconditioned solves over each thread's share.
 [[gnu::always_inline]] inline void apply_cg_update(const CgUpdate& u, const double* __restrict z,
                                                    const double* __restrict w, double* __restrict s,
                                                    double* __restrict q, double* __restrict x, double* __restrict r,
@@ -60,8 +66,8 @@ struct CgUpdate {
 }
 
 // Part `t` of the `sweep`-th preconditioner application (counted from 0):
-// applies `update` (if any) to each unknown of its part just before reading
-// its r, then writes ws.z (and ws.w as scratch). Its definition carries
+// applies `update` (if any) to each unknown of its part before reading its r,
+// then writes ws.z (and ws.w as scratch). Its definition carries
 // FLIPBENCH_KERNEL; declared plain here, a caller in another file calls the
 // loader-resolved symbol (with the attribute GCC would reference the clones,
 // which are local to mic0.cpp).

@@ -4,9 +4,12 @@
 // solved by MIC(0)/IC(0)-preconditioned CG (or with the multigrid V-cycle of
 // multigrid.hpp) with float64 vectors. The caller fills open/unknown/b on the
 // box; the solve runs on a compact list of the unknowns (ascending box index,
-// so the MIC(0) sweeps keep their order). All threads run the whole solve in
-// one parallel region; the triangular sweeps are pipelined (mic0.cpp), so
-// every result is bit-identical to the one-thread solve.
+// so each box row's unknowns are contiguous). All threads run the whole solve
+// in one parallel region; the triangular sweeps run rows of several planes
+// interleaved and, with more threads, pipelined over bands of y rows
+// (mic0.cpp), in an order that gives every unknown the inputs of the sweep in
+// index order, so every result is bit-identical to it and to the one-thread
+// solve.
 #include <atomic>
 #include <cstdint>
 #include <memory>
