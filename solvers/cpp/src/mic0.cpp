@@ -176,9 +176,11 @@ void plan_schedule(PoissonWorkspace& ws, int parts) {
   const int ny = ws.dims.ny, nz = ws.dims.nz;
   const std::size_t nx = std::size_t(ws.dims.nx), blocks = std::size_t(nz + kSweepLanes - 1) / kSweepLanes;
   const std::size_t box_rows = std::size_t(ny) * std::size_t(nz);
-  const std::size_t most_groups = blocks * std::size_t(ny + parts * (kSweepLanes - 1)) + 1;
+  // Any team (parts <= ny): at most blocks * (ny + parts * (kSweepLanes - 1)) groups.
+  const std::size_t most_groups = blocks * std::size_t(ny) * kSweepLanes + 1;
   if (ws.sweep_rows.capacity() < 2 * box_rows) ws.sweep_rows.reserve(2 * box_rows);
   if (ws.sweep_groups.capacity() < most_groups) ws.sweep_groups.reserve(most_groups);
+  if (ws.sweep_part_groups.capacity() < std::size_t(ny) + 1) ws.sweep_part_groups.reserve(std::size_t(ny) + 1);
   ws.sweep_rows.clear();
   ws.sweep_groups.clear();
   ws.sweep_part_groups.resize(std::size_t(parts) + 1);

@@ -269,20 +269,24 @@ TEST(SweepSchedule, ABrokenDependencyIsCaught) {
   EXPECT_EQ(schedule_error(ws), "dependency broken");
 }
 
-// The schedule's capacity covers the whole box on first use: planning a
-// fuller system of the same box afterwards does not reallocate.
+// The schedule's capacity covers the whole box and any team on first use:
+// planning a fuller system of the same box for three threads afterwards does
+// not reallocate.
 TEST(SweepSchedule, PlanningAgainKeepsItsCapacity) {
   PoissonWorkspace ws;
   fill_irregular(ws, 7u);
   plan_sweeps(ws, 1);
   const std::uint32_t* rows = ws.sweep_rows.data();
   const std::uint32_t* groups = ws.sweep_groups.data();
+  const std::uint32_t* parts = ws.sweep_part_groups.data();
   ws.reset(ws.dims, 0.0);
   std::fill(ws.unknown.begin(), ws.unknown.end(), std::uint8_t(1));
   ws.finalize(1);
-  plan_sweeps(ws, 1);
+  plan_sweeps(ws, 3);
   EXPECT_EQ(ws.sweep_rows.data(), rows);
   EXPECT_EQ(ws.sweep_groups.data(), groups);
+  EXPECT_EQ(ws.sweep_part_groups.data(), parts);
+  plan_sweeps(ws, 1);
   EXPECT_EQ(ws.sweep_rows.size(), 2u * std::size_t(ws.dims.ny) * std::size_t(ws.dims.nz));
   EXPECT_EQ(schedule_error(ws), "");
 }
