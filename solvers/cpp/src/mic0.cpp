@@ -247,6 +247,44 @@ void build_incomplete_cholesky(PoissonWorkspace& ws, double tau, int split_row) 
 
 namespace {
 
+// One unknown of the factor without a band cut: build_incomplete_cholesky's
+// loop body for split_row < 0, term for term.
+[[gnu::always_inline]] inline void factor_one(const std::int32_t* __restrict nb, const double* __restrict diagonal,
+                                              double* precon, std::int32_t none, double tau, std::size_t i) {
+  double e = diagonal[i];
+  for (int a = 0; a < 3; ++a) {
+    const std::int32_t n = nb[6 * i + 2 * a];
+    if (n == none) continue;
+    const double pn2 = precon[n] * precon[n];
+    int others = 0;
+    for (int b = 0; b < 3; ++b)
+      if (b != a && nb[6 * std::size_t(n) + 2 * b + 1] != none) ++others;
+    e -= pn2 * (1.0 + tau * others);
+  }
+  if (e < kMicSafety * diagonal[i]) e = diagonal[i];
+  precon[i] = 1.0 / std::sqrt(e);
+}
+
+// f on every unknown of a group of G rows, interleaved as forward_rows does.
+template <int G, class F>
+[[gnu::always_inline]] inline void interleave_rows(const std::uint32_t* row, F&& f) {
+  std::size_t common = row[1] - row[0];
+  for (int g = 1; g < G; ++g) common = std::min<std::size_t>(common, row[2 * g + 1] - row[2 * g]);
+  for (std::size_t e = 0; e < common; ++e) {
+#pragma GCC unroll 4
+    for (int g = 0; g < G; ++g) f(row[2 * g] + e);
+  }
+  for (int g = 0; g < G; ++g)
+    for (std::size_t i = row[2 * g] + common; i < row[2 * g + 1]; ++i) f(i);
+}
+
+template <int G, class F>
+[[gnu::always_inline]] inline void interleave_group(const std::uint32_t* row, std::uint32_t count, F&& f) {
+  if constexpr (G > 1)
+    if (count < G) return interleave_group<G - 1>(row, count, f);
+  if (count > 0) interleave_rows<G>(row, f);
+}
+
 // Splits the box's y rows into `parts` bands of about equal unknown counts
 // (cut at the cumulative quantiles of the unknowns per row, summed over the
 // planes), each at least one row (parts <= ny: solve_pcg).
@@ -331,6 +369,21 @@ FLIPBENCH_KERNEL void precondition_part(PoissonWorkspace& ws, int t, int parts, 
       if (parts > 1) backward.store(done + (steps - step), std::memory_order_release);
     }
   }
+}
+
+// The groups in storage order (part by part, each block by block) are a
+// forward order too: a part's rows read only its own earlier rows and the
+// bands below.
+void build_incomplete_cholesky_interleaved(PoissonWorkspace& ws, double tau) {
+  const std::int32_t* nb = ws.neighbours.data();
+  const double* diagonal = ws.diagonal.data();
+  double* precon = ws.precon.data();
+  const std::int32_t none = std::int32_t(ws.cells.size());
+  const std::uint32_t* group = ws.sweep_groups.data();
+  const std::uint32_t* rows = ws.sweep_rows.data();
+  for (std::size_t g = 0; g + 1 < ws.sweep_groups.size(); ++g)
+    interleave_group<kSweepLanes>(rows + 2 * std::size_t(group[g]), group[g + 1] - group[g],
+                                  [&](std::size_t i) { factor_one(nb, diagonal, precon, none, tau, i); });
 }
 
 int plan_blocks(PoissonWorkspace& ws) {

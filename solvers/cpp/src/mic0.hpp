@@ -24,6 +24,11 @@ constexpr int kSweepLanes = 4;
 // factor is block-diagonal over the two y bands (the matrix is unchanged).
 void build_incomplete_cholesky(PoissonWorkspace& ws, double tau, int split_row = -1);
 
+// The same factor (split_row -1), bit for bit, after plan_sweeps: the rows in
+// the sweep schedule's order, a group's rows interleaved (each unknown's 1 /
+// sqrt waits on its -x neighbour's, a latency chain like the sweeps').
+void build_incomplete_cholesky_interleaved(PoissonWorkspace& ws, double tau);
+
 // mic0_blocks: the first y row of the second band, where the unknowns summed
 // over the planes reach half (the quantile rule of plan_sweeps for 2 parts,
 // from the system alone, never from the thread count), and each plane's

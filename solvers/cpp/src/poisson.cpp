@@ -330,10 +330,11 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
     ws.multigrid->build(ws);
   } else if (settings.preconditioner == Preconditioner::mic0_blocks) {
     build_incomplete_cholesky(ws, kMicTau, plan_blocks(ws));
-  } else if (settings.preconditioner != Preconditioner::none) {
-    build_incomplete_cholesky(ws, settings.preconditioner == Preconditioner::mic0 ? kMicTau : 0.0);
   }
   const bool pipelined = settings.multigrid || settings.preconditioner != Preconditioner::mic0_blocks;
+  // mic0 / ic0: factored in the region, in the order of the sweep schedule.
+  const bool factor = pipelined && !settings.multigrid && settings.preconditioner != Preconditioner::none;
+  const double tau = settings.preconditioner == Preconditioner::mic0 ? kMicTau : 0.0;
   for (std::vector<double>& p : ws.partial) p.resize(std::max(p.size(), block_count(m)));
   const double target = settings.tolerance * b_norm;
   SpinBarrier barrier;
@@ -347,6 +348,7 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
 #pragma omp single
     {
       if (pipelined) plan_sweeps(ws, parts);
+      if (factor) build_incomplete_cholesky_interleaved(ws, tau);
       barrier.set_parts(parts);
     }
     const int iterations = cg_iterations(ws, settings, target, result.warm, t, parts, barrier);

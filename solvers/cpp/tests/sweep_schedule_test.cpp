@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <string>
@@ -232,6 +233,27 @@ TEST(SweepSchedule, PipelinedPartsGiveTheSequentialBits) {
           &PoissonWorkspace::q, &PoissonWorkspace::xc})
       EXPECT_TRUE(same_bits(ws.*v, reference.*v)) << parts << " parts";
   }
+}
+
+// The factor built in the schedule's order, rows interleaved, is the one
+// built in index order, for any team's schedule and for MIC(0) and IC(0).
+TEST(SweepSchedule, InterleavedFactorIsTheIndexOrderFactor) {
+  for (std::uint32_t seed : {7u, 8u, 9u})
+    for (const double tau : {kMicTau, 0.0})
+      for (const int parts : {1, 2, 3}) {
+        PoissonWorkspace ws;
+        fill_irregular(ws, seed);
+        build_incomplete_cholesky(ws, tau);
+        const std::vector<double> in_order = ws.precon;
+        std::fill(ws.precon.begin(), ws.precon.end(), 0.0);
+        plan_sweeps(ws, parts);
+        build_incomplete_cholesky_interleaved(ws, tau);
+        EXPECT_TRUE(same_bits(ws.precon, in_order)) << "seed " << seed << " tau " << tau << " parts " << parts;
+        // Not vacuous: the couplings change the factor from the diagonal's.
+        std::size_t changed = 0;
+        for (std::size_t i = 0; i < ws.cells.size(); ++i) changed += in_order[i] != 1.0 / std::sqrt(ws.diagonal[i]);
+        EXPECT_GT(changed, ws.cells.size() / 2);
+      }
 }
 
 // The check and the comparison above can fail: swapping the first two groups
