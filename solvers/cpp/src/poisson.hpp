@@ -101,7 +101,7 @@ struct SolveResult {
 // best multiple in the A-norm (poisson.cpp load_guess); either way the solve
 // stops at the same ||r|| <= tolerance ||b||.
 // Heap bytes the workspace holds (capacity): box and compact arrays, the
-// sweep pipeline's bounds and progress, the dot partials and the multigrid levels.
+// sweep schedule and progress, the dot partials and the multigrid levels.
 std::size_t memory_bytes(const PoissonWorkspace& ws);
 
 SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings& settings, int threads,

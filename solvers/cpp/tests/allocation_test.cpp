@@ -205,7 +205,7 @@ std::size_t level_lower_bound(const MultigridLevel& l) {
 }
 
 // Solver::memory() counts the Poisson workspace's solve-time buffers too: the
-// sweep pipeline's bounds and progress, the dot partials, and with the
+// sweep schedule and progress, the dot partials, and with the
 // multigrid preconditioner every level's labels, operators and vectors.
 TEST(MemoryUse, CountsTheMultigridLevelsAndTheSweepBuffers) {
   Scene scene = make_scene(32, 32, 32, 0.01);
