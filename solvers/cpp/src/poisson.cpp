@@ -61,7 +61,9 @@ std::size_t capacity_bytes(const std::vector<T>& v) {
 std::size_t memory_bytes(const PoissonWorkspace& ws) {
   std::size_t total = capacity_bytes(ws.open) + capacity_bytes(ws.unknown) + capacity_bytes(ws.cells) +
                       capacity_bytes(ws.compact) + capacity_bytes(ws.neighbours) + capacity_bytes(ws.part_rows) +
-                      capacity_bytes(ws.row_unknowns) + capacity_bytes(ws.sweep_bounds) + capacity_bytes(ws.block_bounds) +
+                      capacity_bytes(ws.row_unknowns) + capacity_bytes(ws.block_bounds) +
+                      capacity_bytes(ws.sweep_rows) + capacity_bytes(ws.sweep_groups) +
+                      capacity_bytes(ws.sweep_part_groups) +
                       std::size_t(2 * ws.progress_parts) * sizeof(PoissonWorkspace::Progress);
   for (const std::vector<double>* v : {&ws.x, &ws.b, &ws.diagonal, &ws.precon, &ws.xc, &ws.bc, &ws.r, &ws.z, &ws.s,
                                        &ws.q, &ws.w, &ws.partial[0], &ws.partial[1], &ws.partial[2]})
@@ -328,10 +330,11 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
     ws.multigrid->build(ws);
   } else if (settings.preconditioner == Preconditioner::mic0_blocks) {
     build_incomplete_cholesky(ws, kMicTau, plan_blocks(ws));
-  } else if (settings.preconditioner != Preconditioner::none) {
-    build_incomplete_cholesky(ws, settings.preconditioner == Preconditioner::mic0 ? kMicTau : 0.0);
   }
   const bool pipelined = settings.multigrid || settings.preconditioner != Preconditioner::mic0_blocks;
+  // mic0 / ic0: factored in the region, in the order of the sweep schedule.
+  const bool factor = pipelined && !settings.multigrid && settings.preconditioner != Preconditioner::none;
+  const double tau = settings.preconditioner == Preconditioner::mic0 ? kMicTau : 0.0;
   for (std::vector<double>& p : ws.partial) p.resize(std::max(p.size(), block_count(m)));
   const double target = settings.tolerance * b_norm;
   SpinBarrier barrier;
@@ -345,6 +348,7 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
 #pragma omp single
     {
       if (pipelined) plan_sweeps(ws, parts);
+      if (factor) build_incomplete_cholesky_interleaved(ws, tau);
       barrier.set_parts(parts);
     }
     const int iterations = cg_iterations(ws, settings, target, result.warm, t, parts, barrier);
