@@ -4,9 +4,12 @@
 // solved by MIC(0)/IC(0)-preconditioned CG (or with the multigrid V-cycle of
 // multigrid.hpp) with float64 vectors. The caller fills open/unknown/b on the
 // box; the solve runs on a compact list of the unknowns (ascending box index,
-// so the MIC(0) sweeps keep their order). All threads run the whole solve in
-// one parallel region; the triangular sweeps are pipelined (mic0.cpp), so
-// every result is bit-identical to the one-thread solve.
+// so each box row's unknowns are contiguous). All threads run the whole solve
+// in one parallel region; the triangular sweeps run rows of several planes
+// interleaved and, with more threads, pipelined over bands of y rows
+// (mic0.cpp), in an order that gives every unknown the inputs of the sweep in
+// index order, so every result is bit-identical to it and to the one-thread
+// solve.
 #include <atomic>
 #include <cstdint>
 #include <memory>
@@ -43,12 +46,17 @@ struct PoissonWorkspace {
   // CG vectors (Chronopoulos-Gear, poisson.cpp): x, r, z = M^-1 r, w = A z,
   // the direction s and q = A s; w also holds the forward sweep's result.
   std::vector<double> diagonal, precon, xc, bc, r, z, s, q, w;
-  // Parallel solve: the split of the box's y rows between the sweep pipeline's
-  // parts, the compact range of each (z plane, part), per-block dot partials
-  // and each part's progress through the sweeps.
+  // MIC(0) sweeps (mic0.cpp plan_sweeps): the split of the box's y rows
+  // between the parts (threads), the unknowns per y row; the box rows (fixed y
+  // and z) with unknowns as compact ranges [begin, end) (2 entries each), in
+  // groups of mutually independent rows swept interleaved (group g: rows
+  // [sweep_groups[g], sweep_groups[g + 1])), each part's first group; per-block
+  // dot partials and each part's progress through the sweeps.
   std::vector<int> part_rows;
   std::vector<std::uint32_t> row_unknowns;
-  std::vector<std::uint32_t> sweep_bounds;
+  std::vector<std::uint32_t> sweep_rows;
+  std::vector<std::uint32_t> sweep_groups;
+  std::vector<std::uint32_t> sweep_part_groups;
   // mic0_blocks: per z plane, the compact bounds of the band rows (mic0.cpp plan_blocks).
   std::vector<std::uint32_t> block_bounds;
   std::vector<double> partial[3];
@@ -93,7 +101,7 @@ struct SolveResult {
 // best multiple in the A-norm (poisson.cpp load_guess); either way the solve
 // stops at the same ||r|| <= tolerance ||b||.
 // Heap bytes the workspace holds (capacity): box and compact arrays, the
-// sweep pipeline's bounds and progress, the dot partials and the multigrid levels.
+// sweep schedule and progress, the dot partials and the multigrid levels.
 std::size_t memory_bytes(const PoissonWorkspace& ws);
 
 SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings& settings, int threads,
