@@ -43,6 +43,14 @@ void write_equation(const State& s, PoissonWorkspace& ws, std::size_t c, std::ui
   ws.b[c] = s.h * s.h * density_error(double(s.density[c]), s.config.density_correction);
 }
 
+// What select_solve_cells found: the solve cells (before any pinning), and
+// whether one of them (before the local scope's restriction) lies above
+// resample_above.
+struct SolveCells {
+  long count = 0;
+  bool any_to_resample = false;
+};
+
 // Marks the solve cells and returns how many there are (before any pinning):
 // FLUID cells, less (two_sided) the under-dense ones that touch air: such a
 // cell's particles are not pulled in towards the liquid (Kugelstadt et al.),
@@ -53,11 +61,6 @@ void write_equation(const State& s, PoissonWorkspace& ws, std::size_t c, std::ui
 // assemble_density_system writes their equations. A grid loop: on one thread
 // below kMinParallelItems cells, where a region would cost more to wake
 // (tens of microseconds) than the loop takes.
-struct SolveCells {
-  long count = 0;
-  bool any_to_resample = false;  // some (global) solve cell lies above resample_above
-};
-
 SolveCells select_solve_cells(State& s, PoissonWorkspace* ws) {
   std::vector<std::uint8_t>& solve = s.dc->solve_cell.data;
   const DensityCorrectionSettings& dc = s.config.density_correction;
