@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <thread>
+#include <type_traits>
 
 #include "dispatch.hpp"
 
@@ -21,10 +22,9 @@ constexpr double kMicSafety = 0.25;  // sigma: fall back to the plain diagonal b
 // +y, +z neighbours (backward); through its x neighbour, computed just before
 // it in index order, that is a chain of five dependent floating-point
 // operations (mul, add, add, add, mul forward; add, add, mul, add, mul
-// backward) plus a store-to-load forward per unknown, some 5 ns. A sweep in
-// index order waits on that latency: 2.9 ns per unknown (the core overlaps
-// about two consecutive rows by itself) against 1.2 ns with the chain cut, on
-// a 25^3 box here. So the sweeps run independent rows interleaved instead
+// backward) plus a store-to-load forward per unknown. A sweep in index order
+// waits on that latency (the core overlaps only about two consecutive rows by
+// itself), so the sweeps run independent rows interleaved instead
 // (forward_rows, plan_schedule).
 // CutY (mic0_blocks, the rows next to the band boundary): the -y coupling
 // (forward) or +y coupling (backward) counts as absent.
@@ -66,6 +66,24 @@ template <bool CutY = false>
     backward_one<CutY>(ws.neighbours.data(), ws.precon.data(), ws.w.data(), ws.z.data(), i);
 }
 
+// The length of the shortest of a group's G rows (`row`: G pairs begin, end).
+template <int G>
+[[gnu::always_inline]] inline std::size_t common_length(const std::uint32_t* row) {
+  std::size_t common = row[1] - row[0];
+  for (int g = 1; g < G; ++g) common = std::min<std::size_t>(common, row[2 * g + 1] - row[2 * g]);
+  return common;
+}
+
+// f(std::integral_constant<int, G>) for a group of `count` <= Most rows, G =
+// count (none: a wavefront step with no unknowns), so that every group size
+// gets its own fully unrolled loops.
+template <int Most, class F>
+[[gnu::always_inline]] inline void for_group_size(std::uint32_t count, F&& f) {
+  if constexpr (Most > 1)
+    if (count < Most) return for_group_size<Most - 1>(count, f);
+  if (count > 0) f(std::integral_constant<int, Most>{});
+}
+
 // One group of G mutually independent rows of the schedule (`row`: G pairs
 // begin, end): the unknowns at offset e of every row are swept in turn, so the
 // core works on G dependency chains at once, each row still in order; a row
@@ -85,8 +103,7 @@ template <int G, bool Update>
   const double* precon = ws.precon.data();
   const double* r = ws.r.data();
   double* w = ws.w.data();
-  std::size_t common = row[1] - row[0];
-  for (int g = 1; g < G; ++g) common = std::min<std::size_t>(common, row[2 * g + 1] - row[2 * g]);
+  const std::size_t common = common_length<G>(row);
   const std::int32_t none = std::int32_t(ws.cells.size());
   double west[G] = {};
   for (std::size_t e = 0; e < common; ++e) {
@@ -103,20 +120,21 @@ template <int G, bool Update>
 }
 
 // The same group backwards: the tails first, then the common part, each row
-// from its end, carrying the +x neighbour's result (`east`).
+// from its end, carrying the +x neighbour's result (`east`). A row without a
+// tail starts from 0: its last unknown has no +x coupling (the unknown after
+// it is another row's, which another part may be writing).
 template <int G>
 [[gnu::always_inline]] inline void backward_rows(PoissonWorkspace& ws, const std::uint32_t* row) {
   const std::int32_t* nb = ws.neighbours.data();
   const double* precon = ws.precon.data();
   const double* q = ws.w.data();
   double* z = ws.z.data();
-  std::size_t common = row[1] - row[0];
-  for (int g = 1; g < G; ++g) common = std::min<std::size_t>(common, row[2 * g + 1] - row[2 * g]);
+  const std::size_t common = common_length<G>(row);
   for (int g = 0; g < G; ++g)
     for (std::size_t i = row[2 * g + 1]; i-- > row[2 * g] + common;) backward_one(nb, precon, q, z, i);
   const std::int32_t none = std::int32_t(ws.cells.size());
   double east[G];
-  for (int g = 0; g < G; ++g) east[g] = z[row[2 * g] + common];  // the tail's first, or the next row's
+  for (int g = 0; g < G; ++g) east[g] = common < row[2 * g + 1] - row[2 * g] ? z[row[2 * g] + common] : 0.0;
   for (std::size_t e = common; e-- > 0;) {
 #pragma GCC unroll 4
     for (int g = 0; g < G; ++g) {
@@ -128,21 +146,19 @@ template <int G>
   }
 }
 
-// forward_rows / backward_rows for a group of `count` <= G rows (none: a
-// wavefront step with no unknowns).
-template <int G, bool Update>
+// forward_rows / backward_rows for a group of `count` <= kSweepLanes rows.
+template <bool Update>
 [[gnu::always_inline]] inline void forward_group(PoissonWorkspace& ws, const std::uint32_t* row, std::uint32_t count,
                                                  CgUpdate u) {
-  if constexpr (G > 1)
-    if (count < G) return forward_group<G - 1, Update>(ws, row, count, u);
-  if (count > 0) forward_rows<G, Update>(ws, row, u);
+  for_group_size<kSweepLanes>(count, [&](auto size) __attribute__((always_inline)) {
+    forward_rows<decltype(size)::value, Update>(ws, row, u);
+  });
 }
 
-template <int G>
 [[gnu::always_inline]] inline void backward_group(PoissonWorkspace& ws, const std::uint32_t* row, std::uint32_t count) {
-  if constexpr (G > 1)
-    if (count < G) return backward_group<G - 1>(ws, row, count);
-  if (count > 0) backward_rows<G>(ws, row);
+  for_group_size<kSweepLanes>(count, [&](auto size) __attribute__((always_inline)) {
+    backward_rows<decltype(size)::value>(ws, row);
+  });
 }
 
 // Compact index of the first unknown at or after box row `j` of plane `k`.
@@ -220,56 +236,51 @@ void wait_for(const std::atomic<long>& counter, long target) {
 
 }  // namespace
 
-void build_incomplete_cholesky(PoissonWorkspace& ws, double tau, int split_row) {
-  const std::size_t count = ws.cells.size();
-  const std::size_t nx = std::size_t(ws.dims.nx), ny = std::size_t(ws.dims.ny);
-  for (std::size_t i = 0; i < count; ++i) {
-    double e = ws.diagonal[i];
-    const int row = split_row >= 0 ? int((ws.cells[i] / nx) % ny) : -1;
-    const bool cut_below = split_row >= 0 && row == split_row;     // i's -y coupling
-    const bool cut_above = split_row >= 0 && row == split_row - 1;  // +y couplings of i's row
-    for (int a = 0; a < 3; ++a) {
-      const std::int32_t n = ws.neighbours[6 * i + 2 * a];
-      if (std::size_t(n) == count || (a == 1 && cut_below)) continue;
-      const double pn2 = ws.precon[std::size_t(n)] * ws.precon[std::size_t(n)];
-      // Couplings of n towards its upper neighbours along the other axes; n
-      // (the -x or -z neighbour) is in i's row, so its +y coupling is cut
-      // when i's is.
-      int others = 0;
-      for (int b = 0; b < 3; ++b)
-        if (b != a && ws.coupled(std::size_t(n), b, 1) && !(b == 1 && cut_above)) ++others;
-      e -= pn2 * (1.0 + tau * others);
-    }
-    if (e < kMicSafety * ws.diagonal[i]) e = ws.diagonal[i];
-    ws.precon[i] = 1.0 / std::sqrt(e);
-  }
-}
-
 namespace {
 
-// One unknown of the factor without a band cut: build_incomplete_cholesky's
-// loop body for split_row < 0, term for term.
+// One unknown of the factor, 1 / sqrt(e) with modification tau, from its
+// coupled -x, -y, -z neighbours' factors. `cut_below`: i's -y coupling counts
+// as absent; `cut_above`: so do the +y couplings of i's row (the split_row of
+// build_incomplete_cholesky).
 [[gnu::always_inline]] inline void factor_one(const std::int32_t* __restrict nb, const double* __restrict diagonal,
-                                              double* precon, std::int32_t none, double tau, std::size_t i) {
+                                              double* precon, std::int32_t none, double tau, std::size_t i,
+                                              bool cut_below = false, bool cut_above = false) {
   double e = diagonal[i];
   for (int a = 0; a < 3; ++a) {
     const std::int32_t n = nb[6 * i + 2 * a];
-    if (n == none) continue;
+    if (n == none || (a == 1 && cut_below)) continue;
     const double pn2 = precon[n] * precon[n];
+    // Couplings of n towards its upper neighbours along the other axes; n
+    // (the -x or -z neighbour) is in i's row, so its +y coupling is cut
+    // when i's is.
     int others = 0;
     for (int b = 0; b < 3; ++b)
-      if (b != a && nb[6 * std::size_t(n) + 2 * b + 1] != none) ++others;
+      if (b != a && nb[6 * std::size_t(n) + 2 * b + 1] != none && !(b == 1 && cut_above)) ++others;
     e -= pn2 * (1.0 + tau * others);
   }
   if (e < kMicSafety * diagonal[i]) e = diagonal[i];
   precon[i] = 1.0 / std::sqrt(e);
 }
 
+}  // namespace
+
+void build_incomplete_cholesky(PoissonWorkspace& ws, double tau, int split_row) {
+  const std::size_t count = ws.cells.size();
+  const std::size_t nx = std::size_t(ws.dims.nx), ny = std::size_t(ws.dims.ny);
+  const std::int32_t none = std::int32_t(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    const int row = split_row >= 0 ? int((ws.cells[i] / nx) % ny) : -1;
+    factor_one(ws.neighbours.data(), ws.diagonal.data(), ws.precon.data(), none, tau, i,
+               split_row >= 0 && row == split_row, split_row >= 0 && row == split_row - 1);
+  }
+}
+
+namespace {
+
 // f on every unknown of a group of G rows, interleaved as forward_rows does.
 template <int G, class F>
 [[gnu::always_inline]] inline void interleave_rows(const std::uint32_t* row, F&& f) {
-  std::size_t common = row[1] - row[0];
-  for (int g = 1; g < G; ++g) common = std::min<std::size_t>(common, row[2 * g + 1] - row[2 * g]);
+  const std::size_t common = common_length<G>(row);
   for (std::size_t e = 0; e < common; ++e) {
 #pragma GCC unroll 4
     for (int g = 0; g < G; ++g) f(row[2 * g] + e);
@@ -278,33 +289,29 @@ template <int G, class F>
     for (std::size_t i = row[2 * g] + common; i < row[2 * g + 1]; ++i) f(i);
 }
 
-template <int G, class F>
-[[gnu::always_inline]] inline void interleave_group(const std::uint32_t* row, std::uint32_t count, F&& f) {
-  if constexpr (G > 1)
-    if (count < G) return interleave_group<G - 1>(row, count, f);
-  if (count > 0) interleave_rows<G>(row, f);
+// The number of y rows [0, j] from the first at which the unknowns per row
+// (ws.row_unknowns, count_rows) add up to the fraction part / parts of all
+// unknowns; ny if none does.
+int quantile_rows(const PoissonWorkspace& ws, int part, int parts) {
+  const double target = double(ws.cells.size()) * part / parts;
+  double running = 0.0;
+  for (int j = 0; j < ws.dims.ny; ++j) {
+    running += ws.row_unknowns[std::size_t(j)];
+    if (running >= target) return j + 1;
+  }
+  return ws.dims.ny;
 }
 
 // Splits the box's y rows into `parts` bands of about equal unknown counts
-// (cut at the cumulative quantiles of the unknowns per row, summed over the
-// planes), each at least one row (parts <= ny: solve_pcg).
+// (cut at quantile_rows), each at least one row (parts <= ny: solve_pcg).
 void split_bands(PoissonWorkspace& ws, int parts) {
-  const Dims& d = ws.dims;
-  const std::size_t m = ws.cells.size();
-  ws.part_rows.assign(std::size_t(parts) + 1, d.ny);
+  const int ny = ws.dims.ny;
+  ws.part_rows.assign(std::size_t(parts) + 1, ny);
   ws.part_rows[0] = 0;
-  if (parts > 1) {
-    count_rows(ws);
-    double running = 0.0;
-    int part = 1;
-    for (int j = 0; j < d.ny && part < parts; ++j) {
-      running += ws.row_unknowns[std::size_t(j)];
-      while (part < parts && running >= double(m) * part / parts) ws.part_rows[std::size_t(part++)] = j + 1;
-    }
-  }
+  if (parts > 1) count_rows(ws);
   for (int t = 1; t < parts; ++t)
     ws.part_rows[std::size_t(t)] =
-        std::min(std::max(ws.part_rows[std::size_t(t)], ws.part_rows[std::size_t(t) - 1] + 1), d.ny - (parts - t));
+        std::min(std::max(quantile_rows(ws, t, parts), ws.part_rows[std::size_t(t) - 1] + 1), ny - (parts - t));
 }
 
 }  // namespace
@@ -312,61 +319,58 @@ void split_bands(PoissonWorkspace& ws, int parts) {
 void plan_sweeps(PoissonWorkspace& ws, int parts) {
   split_bands(ws, parts);
   plan_schedule(ws, parts);
-  if (ws.progress_parts != parts) {
+  // The counters only ever grow (progress_parts: the parts they have room
+  // for), so a solve whose team differs from the last one's (the tuner
+  // switches between one thread and all) does not allocate; this team uses
+  // the first 2 * parts.
+  if (ws.progress_parts < parts) {
     ws.progress.reset(new PoissonWorkspace::Progress[std::size_t(2 * parts)]);
     ws.progress_parts = parts;
   }
-  for (int t = 0; t < 2 * parts; ++t) ws.progress[std::size_t(t)].planes.store(0, std::memory_order_relaxed);
+  for (int t = 0; t < 2 * parts; ++t) ws.progress[std::size_t(t)].steps.store(0, std::memory_order_relaxed);
 }
 
 // Part `t` of the `sweep`-th preconditioner application (counted from 0):
-// its band's groups, block by block (plan_schedule). The progress counters
-// count wavefront steps, `stride` per block and `blocks` blocks per sweep.
-// Forward, step `step` < lanes sweeps the band's first row of plane
-// k0 + step, which reads the last row of the band below in that plane: its
-// part's step h_below - 1 + step. Backward, the band's last row of plane
-// k0 + b (step h - 1 + b) reads the first row of the band above: its part's
-// step b, the (h_above + lanes - 1 - b)-th it sweeps in the block.
+// its band's groups, block by block (plan_schedule), handing over to the
+// neighbouring bands through the progress counters as SweepHandover says.
 FLIPBENCH_KERNEL void precondition_part(PoissonWorkspace& ws, int t, int parts, long sweep,
                                         const CgUpdate* update) {
   const int nz = ws.dims.nz;
-  const long blocks = (nz + kSweepLanes - 1) / kSweepLanes, stride = ws.dims.ny + kSweepLanes;
+  const SweepHandover handover(ws.dims);
   const int* band = ws.part_rows.data() + t;
   const int h = band[1] - band[0];
   const int h_below = t > 0 ? band[0] - band[-1] : 0, h_above = t + 1 < parts ? band[2] - band[1] : 0;
   const std::uint32_t* group = ws.sweep_groups.data() + ws.sweep_part_groups[std::size_t(t)];
   const std::uint32_t* rows = ws.sweep_rows.data();
-  std::atomic<long>& forward = ws.progress[std::size_t(t)].planes;
-  std::atomic<long>& backward = ws.progress[std::size_t(parts + t)].planes;
+  std::atomic<long>& forward = ws.progress[std::size_t(t)].steps;
+  std::atomic<long>& backward = ws.progress[std::size_t(parts + t)].steps;
   // One part: the update as one pass over all unknowns (w is A z everywhere
   // until the sweep starts); more: each row's just before it is swept.
   const bool per_row = update && parts > 1;
   if (update && parts == 1) apply_cg_update(ws, *update, 0, ws.cells.size());
   const CgUpdate u = update ? *update : CgUpdate{};
-  for (long block = 0; block < blocks; ++block) {
+  for (long block = 0; block < handover.blocks; ++block) {
     const int lanes = std::min<int>(kSweepLanes, nz - int(block) * kSweepLanes);
-    const long done = (sweep * blocks + block) * stride;
     const std::uint32_t* g = group + block * (h + kSweepLanes - 1);
     for (int step = 0; step < h + lanes - 1; ++step) {
-      if (t > 0 && step < lanes) wait_for(ws.progress[std::size_t(t - 1)].planes, done + h_below + step);
+      const long target = handover.forward_wait(sweep, block, step, lanes, h_below);
+      if (target > 0) wait_for(ws.progress[std::size_t(t - 1)].steps, target);
       const std::uint32_t* row = rows + 2 * std::size_t(g[step]);
-      if (per_row) forward_group<kSweepLanes, true>(ws, row, g[step + 1] - g[step], u);
-      else forward_group<kSweepLanes, false>(ws, row, g[step + 1] - g[step], u);
-      if (parts > 1) forward.store(done + step + 1, std::memory_order_release);
+      if (per_row) forward_group<true>(ws, row, g[step + 1] - g[step], u);
+      else forward_group<false>(ws, row, g[step + 1] - g[step], u);
+      if (parts > 1) forward.store(handover.forward_count(sweep, block, step), std::memory_order_release);
     }
   }
-  for (long back = 0; back < blocks; ++back) {
-    const long block = blocks - 1 - back;
+  for (long back = 0; back < handover.blocks; ++back) {
+    const long block = handover.blocks - 1 - back;
     const int lanes = std::min<int>(kSweepLanes, nz - int(block) * kSweepLanes);
-    const long done = (sweep * blocks + back) * stride;
     const std::uint32_t* g = group + block * (h + kSweepLanes - 1);
     const int steps = h + lanes - 1;
     for (int step = steps; step-- > 0;) {
-      const int b = step - (h - 1);
-      if (t + 1 < parts && b >= 0 && b < lanes)
-        wait_for(ws.progress[std::size_t(parts + t + 1)].planes, done + (h_above + lanes - 1) - b);
-      backward_group<kSweepLanes>(ws, rows + 2 * std::size_t(g[step]), g[step + 1] - g[step]);
-      if (parts > 1) backward.store(done + (steps - step), std::memory_order_release);
+      const long target = handover.backward_wait(sweep, back, step, h, lanes, h_above);
+      if (target > 0) wait_for(ws.progress[std::size_t(parts + t + 1)].steps, target);
+      backward_group(ws, rows + 2 * std::size_t(g[step]), g[step + 1] - g[step]);
+      if (parts > 1) backward.store(handover.backward_count(sweep, back, steps, step), std::memory_order_release);
     }
   }
 }
@@ -381,24 +385,18 @@ void build_incomplete_cholesky_interleaved(PoissonWorkspace& ws, double tau) {
   const std::int32_t none = std::int32_t(ws.cells.size());
   const std::uint32_t* group = ws.sweep_groups.data();
   const std::uint32_t* rows = ws.sweep_rows.data();
-  for (std::size_t g = 0; g + 1 < ws.sweep_groups.size(); ++g)
-    interleave_group<kSweepLanes>(rows + 2 * std::size_t(group[g]), group[g + 1] - group[g],
-                                  [&](std::size_t i) { factor_one(nb, diagonal, precon, none, tau, i); });
+  for (std::size_t g = 0; g + 1 < ws.sweep_groups.size(); ++g) {
+    const std::uint32_t* row = rows + 2 * std::size_t(group[g]);
+    for_group_size<kSweepLanes>(group[g + 1] - group[g], [&](auto size) __attribute__((always_inline)) {
+      interleave_rows<decltype(size)::value>(row, [&](std::size_t i) { factor_one(nb, diagonal, precon, none, tau, i); });
+    });
+  }
 }
 
 int plan_blocks(PoissonWorkspace& ws) {
   const Dims& d = ws.dims;
-  const double half = 0.5 * double(ws.cells.size());
   count_rows(ws);
-  int split = d.ny;
-  double running = 0.0;
-  for (int j = 0; j < d.ny; ++j) {
-    running += ws.row_unknowns[std::size_t(j)];
-    if (running >= half) {
-      split = j + 1;
-      break;
-    }
-  }
+  const int split = quantile_rows(ws, 1, 2);
   // Per plane: its first unknown, then the first of rows split - 1, split and
   // split + 1 (clamped to the plane); the next plane's first closes the list.
   ws.block_bounds.resize(4 * std::size_t(d.nz) + 1);

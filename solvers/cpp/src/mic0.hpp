@@ -30,16 +30,50 @@ void build_incomplete_cholesky(PoissonWorkspace& ws, double tau, int split_row =
 void build_incomplete_cholesky_interleaved(PoissonWorkspace& ws, double tau);
 
 // mic0_blocks: the first y row of the second band, where the unknowns summed
-// over the planes reach half (the quantile rule of plan_sweeps for 2 parts,
-// from the system alone, never from the thread count), and each plane's
-// compact bounds of the rows around it (ws.block_bounds). Once per solve,
-// before build_incomplete_cholesky.
+// over the planes reach half (the quantile rule that split_bands, mic0.cpp,
+// applies for 2 parts, but without its clamp to at most ny - 1 rows; from the
+// system alone, never from the thread count), and each plane's compact bounds
+// of the rows around it (ws.block_bounds). Once per solve, before
+// build_incomplete_cholesky.
 int plan_blocks(PoissonWorkspace& ws);
 
 // The sweep schedule of `parts` threads (one band of y rows each, about equal
 // unknown counts) and their progress counters; once per solve, before the
 // first precondition_part.
 void plan_sweeps(PoissonWorkspace& ws, int parts);
+
+// The hand-over between the parts of the pipelined sweeps (precondition_part;
+// tests/sweep_schedule_test.cpp checks it against the couplings). Each part
+// counts the wavefront steps it has swept, forward and backward apart, from
+// base(sweep, block) on in each block: `stride` exceeds a block's h + lanes - 1
+// steps, so the counts only grow, across blocks and applications too. A wait
+// target of 0 means no wait.
+struct SweepHandover {
+  long blocks, stride;
+  explicit SweepHandover(const Dims& d) : blocks((d.nz + kSweepLanes - 1) / kSweepLanes), stride(d.ny + kSweepLanes) {}
+  long base(long sweep, long block) const { return (sweep * blocks + block) * stride; }
+  // Forward, blocks in order: a part's count after step `step` of `block`.
+  long forward_count(long sweep, long block, int step) const { return base(sweep, block) + step + 1; }
+  // Forward, before step `step` of a block of `lanes` planes: the count the
+  // part below (h_below rows; 0: none) must have reached. Step `step` < lanes
+  // sweeps the band's first row of plane k0 + step, which reads the last row
+  // of the band below in that plane: its part's step h_below - 1 + step.
+  long forward_wait(long sweep, long block, int step, int lanes, int h_below) const {
+    return h_below > 0 && step < lanes ? base(sweep, block) + h_below + step : 0;
+  }
+  // Backward, the `back`-th block from the last, each block's `steps` steps
+  // from the last: a part's count after step `step`.
+  long backward_count(long sweep, long back, int steps, int step) const { return base(sweep, back) + (steps - step); }
+  // Backward, before step `step` of a band of h rows in a block of `lanes`
+  // planes: the count the part above (h_above rows; 0: none) must have
+  // reached. The band's last row of plane k0 + b (step h - 1 + b) reads the
+  // first row of the band above: its part's step b, the
+  // (h_above + lanes - 1 - b)-th it sweeps in the block.
+  long backward_wait(long sweep, long back, int step, int h, int lanes, int h_above) const {
+    const int b = step - (h - 1);
+    return h_above > 0 && b >= 0 && b < lanes ? base(sweep, back) + (h_above + lanes - 1) - b : 0;
+  }
+};
 
 // One CG step on unknown i, fused into the sweep that first reads r[i]
 // (poisson.cpp, Chronopoulos-Gear CG): s = z + beta s, q = w + beta q (= A s),

@@ -61,7 +61,7 @@ struct PoissonWorkspace {
   std::vector<std::uint32_t> block_bounds;
   std::vector<double> partial[3];
   struct alignas(64) Progress {
-    std::atomic<long> planes{0};
+    std::atomic<long> steps{0};
   };
   std::unique_ptr<Progress[]> progress;
   std::unique_ptr<Multigrid> multigrid;  // multigrid.hpp, created on first use
