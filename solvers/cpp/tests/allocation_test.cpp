@@ -150,6 +150,60 @@ TEST(AllocationFree, ResamplingACellDenserThanAnyBeforeDoesNotAllocate) {
   EXPECT_EQ(allocations.load(), 0);
 }
 
+// A pressure-like system above kParallelUnknowns (4096; poisson.cpp) unknowns:
+// a 24^3 box, full but for its top plane, every face between two unknowns
+// open, so that its solves may run on two threads.
+void fill_tank_system(PoissonWorkspace& ws) {
+  const Dims d{24, 24, 24};
+  ws.reset(d, 0.0);
+  for (int k = 0; k + 1 < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const std::size_t c = d.index(i, j, k);
+        ws.unknown[c] = 1;
+        ws.b[c] = double((i * 7 + j * 3 + k) % 5) - 2.0;
+        const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz - 1};
+        for (int a = 0; a < 3; ++a) {
+          if (at[a] > 0) ws.open[c] |= neighbour_bit(a, 0);
+          if (at[a] + 1 < n[a]) ws.open[c] |= neighbour_bit(a, 1);
+        }
+      }
+  ws.finalize(2);
+}
+
+// The per-kind tuner switches a workspace's solves between one thread and
+// two (a probe every 16th solve; pressure and correction share a workspace),
+// and a two-thread solve plans a pipelined schedule with its own progress
+// counters: once both teams have run, switching again must not allocate. The
+// tuner's costs are set before each solve so that it picks the team wanted.
+TEST(AllocationFree, TwoThreadSolvesSwitchingTeamsDoNotAllocate) {
+  PoissonWorkspace ws;
+  const SolveSettings settings{1e-6, 60, Preconditioner::mic0};
+  const auto solve_on = [&](int team) {
+    fill_tank_system(ws);
+    PoissonWorkspace::Tuning& tuning = ws.tuning[int(SolveKind::pressure)];
+    tuning.cost_ns[0] = team == 1 ? 1.0 : 2.0;
+    tuning.cost_ns[1] = team == 1 ? 2.0 : 1.0;
+    tuning.solves = 1;  // not a probe: the cheaper team runs
+    return solve_pcg(ws, SolveKind::pressure, settings, 2);
+  };
+  for (const int team : {2, 1}) ASSERT_EQ(solve_on(team).threads, team);
+  ASSERT_GT(ws.cells.size(), std::size_t(4096));
+  allocations = 0;
+  counting = true;
+  int switches = 0, last = 1;
+  for (const int team : {2, 1, 2, 2, 1, 1, 2, 1}) {
+    const SolveResult r = solve_on(team);
+    EXPECT_EQ(r.threads, team);
+    EXPECT_GT(r.iterations, 0);
+    switches += r.threads != last;
+    last = r.threads;
+  }
+  counting = false;
+  EXPECT_EQ(switches, 6);
+  EXPECT_EQ(allocations.load(), 0);
+}
+
 INSTANTIATE_TEST_SUITE_P(
     Scenes, AllocationFree,
     ::testing::Values(Variant{"flip_dc_always_1", Transfer::flip, DensityMode::always, DensityScope::global, 1},
