@@ -387,8 +387,9 @@ void build_incomplete_cholesky_interleaved(PoissonWorkspace& ws, double tau) {
   const std::uint32_t* rows = ws.sweep_rows.data();
   for (std::size_t g = 0; g + 1 < ws.sweep_groups.size(); ++g) {
     const std::uint32_t* row = rows + 2 * std::size_t(group[g]);
+    const auto factor = [&](std::size_t i) { factor_one(nb, diagonal, precon, none, tau, i); };
     for_group_size<kSweepLanes>(group[g + 1] - group[g], [&](auto size) __attribute__((always_inline)) {
-      interleave_rows<decltype(size)::value>(row, [&](std::size_t i) { factor_one(nb, diagonal, precon, none, tau, i); });
+      interleave_rows<decltype(size)::value>(row, factor);
     });
   }
 }

@@ -1,6 +1,8 @@
-// The one-thread MIC(0) sweeps (mic0.cpp): the interleaved row schedule gives
-// the plain sequential sweep's bits on irregular masks, its every dependency is
-// checked on the coupling graph, and a schedule that breaks one is caught.
+// The MIC(0) sweeps (mic0.cpp): the interleaved row schedule gives the plain
+// sequential sweep's bits on irregular masks, on one thread and pipelined on
+// two and three; its every dependency, and for several parts every hand-over
+// between their bands, is checked on the coupling graph; a schedule or a
+// hand-over that breaks one is caught.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -8,6 +10,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <random>
 #include <string>
 #include <thread>
 #include <utility>
@@ -123,12 +126,13 @@ void set_groups(PoissonWorkspace& ws, const std::vector<Group>& groups) {
   ws.sweep_groups.push_back(std::uint32_t(ws.sweep_rows.size() / 2));
 }
 
-// Empty when the one-part schedule is sound: every unknown in exactly one
-// row, each row one box row's unknowns, at most kSweepLanes rows a group (a
-// wavefront step may have none), and every coupled
-// lower neighbour of an unknown (the forward sweep's inputs; the backward
-// sweep reads the upper ones in the reversed order) in an earlier group, or
-// earlier in the same row.
+// Empty when the schedule, its groups taken in storage order (for several
+// parts, part by part), is sound: every unknown in exactly one row, each row
+// one box row's unknowns, at most kSweepLanes rows a group (a wavefront step
+// may have none), and every coupled lower neighbour of an unknown (the
+// forward sweep's inputs; the backward sweep reads the upper ones in the
+// reversed order) in an earlier group, or earlier in the same row. That is
+// the one-part sweep's order and the interleaved factor's.
 std::string schedule_error(const PoissonWorkspace& ws) {
   const std::size_t m = ws.cells.size(), nx = std::size_t(ws.dims.nx);
   std::vector<long> group(m, -1), row(m, -1);
@@ -158,6 +162,135 @@ std::string schedule_error(const PoissonWorkspace& ws) {
       if (!before) return "dependency broken";
     }
   }
+  return "";
+}
+
+// Where the schedule sweeps each unknown: its part, block and wavefront step,
+// decoded from the layout (each block's h + kSweepLanes - 1 groups after the
+// block before's, h + lanes - 1 of them used); empty when the layout holds.
+struct Placement {
+  std::vector<int> part, step;
+  std::vector<long> block;
+};
+
+std::string place_unknowns(const PoissonWorkspace& ws, int parts, long blocks, Placement& at) {
+  const std::size_t m = ws.cells.size();
+  at.part.assign(m, -1);
+  at.step.assign(m, -1);
+  at.block.assign(m, -1);
+  for (int t = 0; t < parts; ++t) {
+    const int h = ws.part_rows[std::size_t(t) + 1] - ws.part_rows[std::size_t(t)];
+    std::size_t g = ws.sweep_part_groups[std::size_t(t)];
+    for (long block = 0; block < blocks; ++block) {
+      g = ws.sweep_part_groups[std::size_t(t)] + std::size_t(block) * std::size_t(h + kSweepLanes - 1);
+      const int lanes = std::min<int>(kSweepLanes, ws.dims.nz - int(block) * kSweepLanes);
+      for (int step = 0; step < h + lanes - 1; ++step, ++g) {
+        if (g + 1 >= ws.sweep_groups.size()) return "groups missing";
+        for (std::uint32_t r = ws.sweep_groups[g]; r < ws.sweep_groups[g + 1]; ++r)
+          for (std::uint32_t i = ws.sweep_rows[2 * r]; i < ws.sweep_rows[2 * r + 1]; ++i) {
+            if (at.part[i] >= 0) return "unknown scheduled twice";
+            at.part[i] = t;
+            at.block[i] = block;
+            at.step[i] = step;
+          }
+      }
+    }
+    if (g != ws.sweep_part_groups[std::size_t(t) + 1]) return "part's groups do not follow the layout";
+  }
+  for (std::size_t i = 0; i < m; ++i)
+    if (at.part[i] < 0) return "unknown not scheduled";
+  return "";
+}
+
+// Empty when the pipelined parts' hand-over (SweepHandover, as
+// precondition_part uses it, or a test's variant of it) is sound for
+// `applications` applications in a row: each part's counts grow strictly
+// along its sweeps; every wait target is reached by the waited-for part
+// within the same application (no deadlock); and an unknown that reads a
+// coupled neighbour in another band (forward: the -y one, which must lie in
+// the band below; backward: the +y one, in the band above) comes after a wait
+// whose target is at or beyond the count that neighbour's part publishes once
+// it has swept it.
+template <class Handover = SweepHandover>
+std::string handover_error(const PoissonWorkspace& ws, int parts, long applications) {
+  const std::size_t m = ws.cells.size();
+  const Handover handover(ws.dims);
+  const int nz = ws.dims.nz;
+  const auto rows_of = [&](int t) { return ws.part_rows[std::size_t(t) + 1] - ws.part_rows[std::size_t(t)]; };
+  const auto lanes_of = [&](long block) { return std::min<int>(kSweepLanes, nz - int(block) * kSweepLanes); };
+  Placement placed;
+  const std::string layout = place_unknowns(ws, parts, handover.blocks, placed);
+  if (!layout.empty()) return layout;
+  const std::vector<int>& part = placed.part;
+  const std::vector<int>& step_of = placed.step;
+  const std::vector<long>& block_of = placed.block;
+  // Each part's last forward and backward count (both start at 0).
+  std::vector<long> forward_last(std::size_t(parts), 0), backward_last(std::size_t(parts), 0);
+  for (long sweep = 0; sweep < applications; ++sweep)
+    for (int t = 0; t < parts; ++t) {
+      const int h = rows_of(t);
+      const int h_below = t > 0 ? rows_of(t - 1) : 0, h_above = t + 1 < parts ? rows_of(t + 1) : 0;
+      // The count reached so far through the part's waits, per block and step.
+      std::vector<long> forward_sure(std::size_t(handover.blocks) * std::size_t(h + kSweepLanes), 0);
+      std::vector<long> backward_sure(forward_sure.size(), 0);
+      const auto at = [&](long block, int step) {
+        return std::size_t(block) * std::size_t(h + kSweepLanes) + std::size_t(step);
+      };
+      long sure = 0;
+      long& last_forward = forward_last[std::size_t(t)];
+      for (long block = 0; block < handover.blocks; ++block)
+        for (int step = 0; step < h + lanes_of(block) - 1; ++step) {
+          const long target = handover.forward_wait(sweep, block, step, lanes_of(block), h_below);
+          if (target > 0) {
+            if (t == 0) return "the lowest part waits";
+            const long last_block = handover.blocks - 1;
+            const long below_end = handover.forward_count(sweep, last_block, rows_of(t - 1) + lanes_of(last_block) - 2);
+            if (target > below_end) return "forward wait never reached";
+            sure = std::max(sure, target);
+          }
+          forward_sure[at(block, step)] = sure;
+          const long count = handover.forward_count(sweep, block, step);
+          if (count <= last_forward) return "forward counts do not grow";
+          last_forward = count;
+        }
+      sure = 0;
+      long& last_backward = backward_last[std::size_t(t)];
+      for (long back = 0; back < handover.blocks; ++back) {
+        const long block = handover.blocks - 1 - back;
+        const int steps = h + lanes_of(block) - 1;
+        for (int step = steps; step-- > 0;) {
+          const long target = handover.backward_wait(sweep, back, step, h, lanes_of(block), h_above);
+          if (target > 0) {
+            if (t + 1 == parts) return "the highest part waits";
+            const long above_end =
+                handover.backward_count(sweep, handover.blocks - 1, rows_of(t + 1) + lanes_of(0) - 1, 0);
+            if (target > above_end) return "backward wait never reached";
+            sure = std::max(sure, target);
+          }
+          backward_sure[at(block, step)] = sure;
+          const long count = handover.backward_count(sweep, back, steps, step);
+          if (count <= last_backward) return "backward counts do not grow";
+          last_backward = count;
+        }
+      }
+      for (std::size_t i = 0; i < m; ++i) {
+        if (part[i] != t) continue;
+        for (int upper = 0; upper < 2; ++upper)
+          for (int a = 0; a < 3; ++a) {
+            const std::size_t n = std::size_t(ws.neighbours[6 * i + 2 * a + upper]);
+            if (n == m || part[n] == t) continue;
+            if (a != 1 || part[n] != t + (upper ? 1 : -1)) return "reads a band that it does not wait for";
+            const int h_n = rows_of(part[n]);
+            const long block = block_of[n];
+            const long back = handover.blocks - 1 - block;
+            const long published = upper ? handover.backward_count(sweep, back, h_n + lanes_of(block) - 1, step_of[n])
+                                         : handover.forward_count(sweep, block, step_of[n]);
+            const long waited = (upper ? backward_sure : forward_sure)[at(block_of[i], step_of[i])];
+            if (published > waited)
+              return upper ? "backward reads a row not yet handed over" : "forward reads a row not yet handed over";
+          }
+      }
+    }
   return "";
 }
 
@@ -203,35 +336,94 @@ TEST(SweepSchedule, InterleavedSweepsGiveTheSequentialBitsOnIrregularMasks) {
 }
 
 // The pipelined sweeps of 2 and 3 parts (threads, each a band of y rows
-// waiting on its neighbours' progress) give the same bits too, over three
-// applications (the progress counters run on across them).
+// waiting on its neighbours' progress): their schedule and hand-over are
+// sound on every mask (checked without threads, above), and they give the
+// same bits, over three applications (the progress counters run on across
+// them). Each run staggers the parts by a random few hundred microseconds
+// before each application, so that over the runs each band is sometimes
+// late, sometimes early against its neighbours.
 TEST(SweepSchedule, PipelinedPartsGiveTheSequentialBits) {
+  std::mt19937 random(12345u);
   for (const int parts : {2, 3}) {
-    PoissonWorkspace ws, reference;
-    prepare(ws, 8u, 5u);
-    prepare(reference, 8u, 5u);
-    plan_sweeps(ws, parts);
-    ASSERT_EQ(ws.part_rows.size(), std::size_t(parts) + 1);
-    for (int t = 0; t < parts; ++t) EXPECT_LT(ws.part_rows[std::size_t(t)], ws.part_rows[std::size_t(t) + 1]);
-    const CgUpdate step{0.37, 0.61};
-    for (long sweep = 0; sweep < 3; ++sweep) sequential_application(reference, &step);
-    for (long sweep = 0; sweep < 3; ++sweep) {
-      std::vector<std::thread> team;
-      // The lowest band starts late, so that a part that did not wait for
-      // the band below would read rows not yet swept (the backward sweep's
-      // waits are exercised anyway: the upper bands finish their forward
-      // sweeps last).
-      for (int t = 0; t < parts; ++t)
-        team.emplace_back([&, t] {
-          if (t == 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
-          precondition_part(ws, t, parts, sweep, &step);
-        });
-      for (std::thread& member : team) member.join();
+    for (std::uint32_t seed : {7u, 8u, 9u}) {
+      PoissonWorkspace ws;
+      prepare(ws, seed, 5u);
+      plan_sweeps(ws, parts);
+      ASSERT_EQ(ws.part_rows.size(), std::size_t(parts) + 1);
+      for (int t = 0; t < parts; ++t) EXPECT_LT(ws.part_rows[std::size_t(t)], ws.part_rows[std::size_t(t) + 1]);
+      EXPECT_EQ(schedule_error(ws), "") << parts << " parts, seed " << seed;
+      EXPECT_EQ(handover_error(ws, parts, 3), "") << parts << " parts, seed " << seed;
     }
-    for (std::vector<double> PoissonWorkspace::*v :
-         {&PoissonWorkspace::w, &PoissonWorkspace::z, &PoissonWorkspace::r, &PoissonWorkspace::s,
-          &PoissonWorkspace::q, &PoissonWorkspace::xc})
-      EXPECT_TRUE(same_bits(ws.*v, reference.*v)) << parts << " parts";
+    const CgUpdate step{0.37, 0.61};
+    PoissonWorkspace reference;
+    prepare(reference, 8u, 5u);
+    for (long sweep = 0; sweep < 3; ++sweep) sequential_application(reference, &step);
+    for (int run = 0; run < 20; ++run) {
+      PoissonWorkspace ws;
+      prepare(ws, 8u, 5u);
+      plan_sweeps(ws, parts);
+      for (long sweep = 0; sweep < 3; ++sweep) {
+        std::vector<int> delay_us(static_cast<std::size_t>(parts));
+        for (int& d : delay_us) d = int(random() % 400u);
+        std::vector<std::thread> team;
+        for (int t = 0; t < parts; ++t)
+          team.emplace_back([&, t] {
+            std::this_thread::sleep_for(std::chrono::microseconds(delay_us[std::size_t(t)]));
+            precondition_part(ws, t, parts, sweep, &step);
+          });
+        for (std::thread& member : team) member.join();
+      }
+      for (std::vector<double> PoissonWorkspace::*v :
+           {&PoissonWorkspace::w, &PoissonWorkspace::z, &PoissonWorkspace::r, &PoissonWorkspace::s,
+            &PoissonWorkspace::q, &PoissonWorkspace::xc})
+        EXPECT_TRUE(same_bits(ws.*v, reference.*v)) << parts << " parts, run " << run;
+    }
+  }
+}
+
+// The hand-over check can fail: a backward wait one step short (it lets a
+// part sweep its band's last row of a plane before the band above has swept
+// the row it reads), a forward wait one step short, a forward wait only in
+// the first block, and a target that is never reached are each caught.
+struct BackwardShort : SweepHandover {
+  using SweepHandover::SweepHandover;
+  long backward_wait(long sweep, long back, int step, int h, int lanes, int h_above) const {
+    const long target = SweepHandover::backward_wait(sweep, back, step, h, lanes, h_above);
+    return target > 0 ? target - 1 : 0;
+  }
+};
+struct ForwardShort : SweepHandover {
+  using SweepHandover::SweepHandover;
+  long forward_wait(long sweep, long block, int step, int lanes, int h_below) const {
+    const long target = SweepHandover::forward_wait(sweep, block, step, lanes, h_below);
+    return target > 0 ? target - 1 : 0;
+  }
+};
+struct ForwardFirstBlockOnly : SweepHandover {
+  using SweepHandover::SweepHandover;
+  long forward_wait(long sweep, long block, int step, int lanes, int h_below) const {
+    return block == 0 ? SweepHandover::forward_wait(sweep, block, step, lanes, h_below) : 0;
+  }
+};
+struct ForwardTooFar : SweepHandover {
+  using SweepHandover::SweepHandover;
+  long forward_wait(long sweep, long block, int step, int lanes, int h_below) const {
+    const long target = SweepHandover::forward_wait(sweep, block, step, lanes, h_below);
+    return target > 0 ? target + stride : 0;
+  }
+};
+
+TEST(SweepSchedule, ABrokenHandoverIsCaught) {
+  for (const int parts : {2, 3}) {
+    PoissonWorkspace ws;
+    prepare(ws, 8u, 5u);
+    plan_sweeps(ws, parts);
+    ASSERT_EQ(handover_error(ws, parts, 2), "");
+    EXPECT_EQ(handover_error<BackwardShort>(ws, parts, 2), "backward reads a row not yet handed over") << parts;
+    EXPECT_EQ(handover_error<ForwardShort>(ws, parts, 2), "forward reads a row not yet handed over") << parts;
+    EXPECT_EQ(handover_error<ForwardFirstBlockOnly>(ws, parts, 2), "forward reads a row not yet handed over")
+        << parts;
+    EXPECT_EQ(handover_error<ForwardTooFar>(ws, parts, 2), "forward wait never reached") << parts;
   }
 }
 
@@ -247,6 +439,7 @@ TEST(SweepSchedule, InterleavedFactorIsTheIndexOrderFactor) {
         const std::vector<double> in_order = ws.precon;
         std::fill(ws.precon.begin(), ws.precon.end(), 0.0);
         plan_sweeps(ws, parts);
+        EXPECT_EQ(schedule_error(ws), "") << "seed " << seed << " parts " << parts;
         build_incomplete_cholesky_interleaved(ws, tau);
         EXPECT_TRUE(same_bits(ws.precon, in_order)) << "seed " << seed << " tau " << tau << " parts " << parts;
         // Not vacuous: the couplings change the factor from the diagonal's.
