@@ -150,7 +150,10 @@ void estimate_density(State& s) {
 // The sort, the classification and the splat in one parallel region (a
 // region costs tens of microseconds to wake on two threads): the sort's last
 // copy back and the zeroing end at the classification's cell-loop barrier,
-// which also comes before the splat reads N_i's cells.
+// which also comes before the splat reads N_i's cells. A sort of one
+// histogram chunk (fewer than kMinParallelItems particles) still runs in the
+// team: its prefix blocks and gathers are shared, which outweighs its
+// barriers except for the smallest scenes (a few thousand particles).
 void density_estimate_stage(State& s) {
   SortPass pass;
   begin_sort(s, pass);
