@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -20,14 +21,6 @@ namespace {
 // two barriers and two pipelined sweeps, which cost more than they share out
 // on a system of a few thousand unknowns.
 constexpr std::size_t kParallelUnknowns = 4096;
-
-void multiply(const PoissonWorkspace& ws, const std::vector<double>& in, std::vector<double>& out, int threads) {
-  const std::int32_t* nb = ws.neighbours.data();
-  parallel_for(ws.cells.size(), threads, [&](std::size_t n) {
-    const std::int32_t* k = nb + 6 * n;
-    out[n] = ws.diagonal[n] * in[n] - ((in[k[0]] + in[k[1]]) + (in[k[2]] + in[k[3]]) + (in[k[4]] + in[k[5]]));
-  });
-}
 
 // Block-wise dot products with the blocks of deterministic_sum (parallel.hpp):
 // thread t of `parts` fills its share of the block partials; after a barrier,
@@ -87,8 +80,10 @@ void PoissonWorkspace::reset(const Dims& d, double diagonal_shift) {
   const std::size_t n = d.size();
   open.assign(n, 0);
   unknown.assign(n, 0);
-  b.assign(n, 0.0);
-  x.assign(n, 0.0);
+  // Read only where `unknown` is set (b), or written whole by solve_pcg (x):
+  // sized, not cleared (16 B per box cell less to write).
+  b.resize(n);
+  x.resize(n);
   cells.clear();
   // Room for every box cell as an unknown, so that no later step allocates
   // when its fluid region grows (tests/allocation_test.cpp).
@@ -102,71 +97,103 @@ void PoissonWorkspace::reset(const Dims& d, double diagonal_shift) {
 
 namespace {
 
-// docs/method.md, "Closed, completely filled containers": a pure-Neumann system
-// (no unknown has an open neighbour outside the set) is singular.
-bool is_closed(const PoissonWorkspace& ws) {
-  const std::ptrdiff_t st[3] = {ws.dims.stride(0), ws.dims.stride(1), ws.dims.stride(2)};
-  for (std::size_t i = 0; i < ws.unknown.size(); ++i) {
-    if (!ws.unknown[i]) continue;
-    for (int a = 0; a < 3; ++a)
-      for (int up = 0; up < 2; ++up)
-        if ((ws.open[i] & neighbour_bit(a, up)) && !ws.unknown[up ? i + st[a] : i - st[a]]) return false;
-  }
-  return true;
-}
-
 // A closed system is solvable only if its right-hand side sums to zero. The
 // pressure's does (zero flux through solid faces); the density solve's
 // clamped error (docs/method.md stage 2) does not, and without this the pinned cell would absorb
 // the whole excess and become a sink. Subtracting the mean over the set makes
 // over-dense cells push and the rest absorb; then the unknown with the lowest
-// index is fixed at 0 and its equation dropped (it holds anyway).
-void pin_if_closed(PoissonWorkspace& ws) {
-  if (!is_closed(ws)) return;
+// index is fixed at 0 and its equation dropped (it holds anyway). False when
+// there is no unknown to pin.
+bool pin_closed_system(PoissonWorkspace& ws) {
+  const std::size_t m = ws.cells.size();
+  if (m == 0) return false;
   double sum = 0.0;
-  std::size_t count = 0, first = ws.unknown.size();
-  for (std::size_t i = 0; i < ws.unknown.size(); ++i)
-    if (ws.unknown[i]) {
-      sum += ws.b[i];
-      ++count;
-      first = std::min(first, i);
-    }
-  if (count == 0) return;
-  const double mean = sum / double(count);
-  for (std::size_t i = 0; i < ws.unknown.size(); ++i)
-    if (ws.unknown[i]) ws.b[i] -= mean;
-  ws.unknown[first] = 0;  // now a Dirichlet neighbour of the rest
+  for (std::size_t n = 0; n < m; ++n) sum += ws.b[ws.cells[n]];  // in ascending box index
+  const double mean = sum / double(m);
+  for (std::size_t n = 0; n < m; ++n) ws.b[ws.cells[n]] -= mean;
+  ws.unknown[ws.cells[0]] = 0;  // now a Dirichlet neighbour of the rest
+  return true;
+}
+
+// The compact unknown list and the box -> compact map (m off the unknowns),
+// in one pass after counting the unknowns.
+void index_unknowns(PoissonWorkspace& ws) {
+  const std::uint8_t* unknown = ws.unknown.data();
+  const std::size_t box = ws.unknown.size();
+  std::size_t count = 0;
+  for (std::size_t i = 0; i < box; ++i) count += unknown[i];
+  const std::int32_t m = std::int32_t(count);
+  ws.cells.resize(count);
+  ws.compact.resize(box);
+  std::uint32_t* cells = ws.cells.data();
+  std::int32_t* compact = ws.compact.data();
+  std::int32_t n = 0;
+  for (std::size_t i = 0; i < box; ++i) {
+    compact[i] = unknown[i] ? n : m;
+    if (unknown[i]) cells[n++] = std::uint32_t(i);
+  }
+}
+
+// Sizes a compact vector to m + 1 with the zero sentinel at m. The other
+// entries keep what they held: a solve writes each before it reads it (the
+// factor, load_guess or the zero start, the CG's first pass, the sweeps,
+// w = A z). Debug builds fill them with NaN, so that a read before the write
+// shows in the tests.
+void size_with_sentinel(std::vector<double>& v, std::size_t m) {
+  v.resize(m + 1);
+#ifndef NDEBUG
+  std::fill(v.begin(), v.begin() + std::ptrdiff_t(m), std::numeric_limits<double>::quiet_NaN());
+#endif
+  v[m] = 0.0;
+}
+
+// The couplings, diagonal and compact right-hand side of every unknown; true
+// when no unknown has an open neighbour off the unknowns (docs/method.md,
+// "Closed, completely filled containers": a pure-Neumann system is singular).
+bool couple_unknowns(PoissonWorkspace& ws, int threads) {
+  const std::ptrdiff_t st[3] = {ws.dims.stride(0), ws.dims.stride(1), ws.dims.stride(2)};
+  const std::size_t m = ws.cells.size();
+  ws.neighbours.resize(6 * m);
+  ws.diagonal.resize(m);
+  ws.bc.resize(m + 1);
+  ws.bc[m] = 0.0;
+  std::atomic<bool> leaks{false};
+  const std::uint8_t* open = ws.open.data();
+  const std::int32_t* compact = ws.compact.data();
+  std::int32_t* neighbours = ws.neighbours.data();
+  parallel_for(m, threads, [&](std::size_t n) {
+    const std::size_t i = ws.cells[n];
+    int count = 0;
+    bool outside = false;
+    for (int a = 0; a < 3; ++a)
+      for (int up = 0; up < 2; ++up) {
+        std::int32_t coupled = std::int32_t(m);
+        if (open[i] & neighbour_bit(a, up)) {
+          ++count;
+          coupled = compact[up ? i + st[a] : i - st[a]];  // m if not an unknown
+          outside |= std::size_t(coupled) == m;
+        }
+        neighbours[6 * n + 2 * a + up] = coupled;
+      }
+    ws.diagonal[n] = ws.shift + count;
+    ws.bc[n] = ws.b[i];
+    if (outside && !leaks.load(std::memory_order_relaxed)) leaks.store(true, std::memory_order_relaxed);
+  });
+  return !leaks.load();
 }
 
 }  // namespace
 
 void PoissonWorkspace::finalize(int threads) {
-  const std::ptrdiff_t st[3] = {dims.stride(0), dims.stride(1), dims.stride(2)};
-  if (shift == 0.0) pin_if_closed(*this);  // a positive shift (viscosity) is never singular
-  compact.assign(unknown.size(), -1);
-  for (std::size_t i = 0; i < unknown.size(); ++i)
-    if (unknown[i]) {
-      compact[i] = std::int32_t(cells.size());
-      cells.push_back(std::uint32_t(i));
-    }
+  index_unknowns(*this);
+  // A positive shift (viscosity) is never singular; a closed system is
+  // indexed again once its first unknown is pinned.
+  if (couple_unknowns(*this, threads) && shift == 0.0 && pin_closed_system(*this)) {
+    index_unknowns(*this);
+    couple_unknowns(*this, threads);
+  }
   const std::size_t m = cells.size();
-  for (std::size_t i = 0; i < compact.size(); ++i)
-    if (compact[i] < 0) compact[i] = std::int32_t(m);  // off the unknowns: the sentinel
-  neighbours.assign(6 * m, std::int32_t(m));
-  diagonal.assign(m, 0.0);
-  for (std::vector<double>* v : {&precon, &xc, &bc, &r, &z, &s, &q, &w}) v->assign(m + 1, 0.0);
-  parallel_for(m, threads, [&](std::size_t n) {
-    const std::size_t i = cells[n];
-    int count = 0;
-    for (int a = 0; a < 3; ++a)
-      for (int up = 0; up < 2; ++up) {
-        if (!(open[i] & neighbour_bit(a, up))) continue;
-        ++count;
-        neighbours[6 * n + 2 * a + up] = compact[up ? i + st[a] : i - st[a]];  // m if not an unknown
-      }
-    diagonal[n] = shift + count;
-    bc[n] = b[i];
-  });
+  for (std::vector<double>* v : {&precon, &xc, &r, &z, &s, &q, &w}) size_with_sentinel(*v, m);
 }
 
 namespace {
@@ -181,9 +208,10 @@ namespace {
 // same block sums, so all take the same branches. The convergence test is the
 // textbook one, ||r|| <= target on the recursively updated residual (the
 // final residual is recomputed from x by solve_pcg).
-// `warm`: x holds the starting guess and q = A x (else x = 0).
+// `warm`: x and q hold the guess g and A g, and the start is scale * g
+// (load_guess); else x = 0.
 FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& settings, double target, bool warm,
-                                   int t, int parts, SpinBarrier& barrier) {
+                                   double scale, int t, int parts, SpinBarrier& barrier) {
   const std::size_t m = ws.cells.size();
   const bool multigrid = settings.multigrid;
   const bool precondition = !multigrid && settings.preconditioner != Preconditioner::none;
@@ -228,8 +256,16 @@ FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& se
       ws.partial[2][b] = rr;
     }
   };
+  double* x = ws.xc.data();
+  const double* bc = ws.bc.data();
   for (std::size_t i = own.begin; i < own.end; ++i) {
-    r[i] = warm ? ws.bc[i] - q[i] : ws.bc[i];
+    if (warm) {
+      x[i] *= scale;
+      r[i] = bc[i] - q[i] * scale;
+    } else {
+      x[i] = 0.0;
+      r[i] = bc[i];
+    }
     s[i] = 0.0;
     q[i] = 0.0;
   }
@@ -281,28 +317,38 @@ void record_cost(PoissonWorkspace::Tuning& tuning, bool parallel, double ns, int
   average = average == 0.0 ? cost : 0.7 * average + 0.3 * cost;
 }
 
-// Loads alpha * guess into xc, with q = A xc, alpha = (g.b) / (g.A g): the
-// multiple of the guess nearest the solution in the A-norm, whose error
-// ||x - x*||_A is then below the zero start's whenever g.b != 0 (the energy
-// 1/2 x.Ax - x.b falls by (g.b)^2 / (2 g.A g)). False (xc = 0) when the guess
-// carries nothing. Its residual may still be about ||b|| (0.4-1.2 ||b|| on
+// Whether a multiple alpha * guess (in `alpha`) starts the solve: the one nearest the solution in the A-norm, alpha = (g.b)
+// / (g.A g), whose error ||x - x*||_A is then below the zero start's whenever
+// g.b != 0 (the energy 1/2 x.Ax - x.b falls by (g.b)^2 / (2 g.A g)); false
+// when the guess carries nothing. Leaves g in xc and A g in q, for cg_iterations
+// to scale. Its residual may still be about ||b|| (0.4-1.2 ||b|| on
 // dense_blob and the 3D dam break): the iterations it saves come from the
-// error it removes, not from a smaller first residual.
-bool load_guess(PoissonWorkspace& ws, const float* guess, int threads) {
+// error it removes, not from a smaller first residual. The two dots are
+// summed per reduction block in index order, then over the blocks in order
+// (deterministic_sum's order), in the pass that computes A g.
+bool load_guess(PoissonWorkspace& ws, const float* guess, int threads, double& alpha) {
   const std::size_t m = ws.cells.size();
-  parallel_for(m, threads, [&](std::size_t i) { ws.xc[i] = double(guess[ws.cells[i]]); });
-  multiply(ws, ws.xc, ws.q, threads);
-  const double gb = deterministic_sum(m, threads, [&](std::size_t i) { return ws.xc[i] * ws.bc[i]; });
-  const double gag = deterministic_sum(m, threads, [&](std::size_t i) { return ws.xc[i] * ws.q[i]; });
-  if (!(gag > 0.0) || gb == 0.0) {
-    std::fill(ws.xc.begin(), ws.xc.end(), 0.0);
-    return false;
-  }
-  const double alpha = gb / gag;
-  parallel_for(m, threads, [&](std::size_t i) {
-    ws.xc[i] *= alpha;
-    ws.q[i] *= alpha;
-  });
+  double* g = ws.xc.data();
+  const std::uint32_t* cells = ws.cells.data();
+  parallel_for(m, threads, [&](std::size_t n) { g[n] = double(guess[cells[n]]); });
+  const std::int32_t* nb = ws.neighbours.data();
+  const double *diagonal = ws.diagonal.data(), *bc = ws.bc.data();
+  double* q = ws.q.data();
+  parallel_for(block_count(m), threads, [&](std::size_t b) {
+    const std::size_t end = std::min(m, (b + 1) * kReductionBlock);
+    double gb = 0.0, gag = 0.0;
+    for (std::size_t n = b * kReductionBlock; n < end; ++n) {
+      const std::int32_t* k = nb + 6 * n;
+      q[n] = diagonal[n] * g[n] - ((g[k[0]] + g[k[1]]) + (g[k[2]] + g[k[3]]) + (g[k[4]] + g[k[5]]));
+      gb += g[n] * bc[n];
+      gag += g[n] * q[n];
+    }
+    ws.partial[0][b] = gb;
+    ws.partial[1][b] = gag;
+  }, kMinParallelItems / kReductionBlock);
+  const double gb = sum_blocks(ws.partial[0], m), gag = sum_blocks(ws.partial[1], m);
+  if (!(gag > 0.0) || gb == 0.0) return false;
+  alpha = gb / gag;
   return true;
 }
 
@@ -313,6 +359,7 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
   SolveResult result;
   const std::size_t m = ws.cells.size();
   PoissonWorkspace::Tuning& tuning = ws.tuning[int(kind)];
+  const int caller_threads = threads;  // for the passes outside the CG
   if (m < kParallelUnknowns) threads = 1;
   const bool parallel = threads > 1 && choose_parallel(tuning);
   if (!parallel) threads = 1;
@@ -320,11 +367,14 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
   // The pipeline needs as many y rows as parts; a thread the OS withholds
   // would stall it, so the region is entered with exactly `threads` threads.
   threads = std::max(1, std::min(threads, ws.dims.ny));
-  std::fill(ws.xc.begin(), ws.xc.end(), 0.0);
-  std::fill(ws.x.begin(), ws.x.end(), 0.0);
   const double b_norm = std::sqrt(deterministic_sum(m, 1, [&](std::size_t i) { return ws.bc[i] * ws.bc[i]; }));
-  if (m == 0 || b_norm == 0.0) return result;
-  result.warm = guess && load_guess(ws, guess, threads);
+  if (m == 0 || b_norm == 0.0) {
+    std::fill(ws.x.begin(), ws.x.end(), 0.0);
+    return result;
+  }
+  for (std::vector<double>& p : ws.partial) p.resize(std::max(p.size(), block_count(m)));
+  double scale = 0.0;
+  result.warm = guess && load_guess(ws, guess, caller_threads, scale);
   if (settings.multigrid) {
     if (!ws.multigrid) ws.multigrid = std::make_unique<Multigrid>();
     ws.multigrid->build(ws);
@@ -335,7 +385,6 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
   // mic0 / ic0: factored in the region, in the order of the sweep schedule.
   const bool factor = pipelined && !settings.multigrid && settings.preconditioner != Preconditioner::none;
   const double tau = settings.preconditioner == Preconditioner::mic0 ? kMicTau : 0.0;
-  for (std::vector<double>& p : ws.partial) p.resize(std::max(p.size(), block_count(m)));
   const double target = settings.tolerance * b_norm;
   SpinBarrier barrier;
 #pragma omp parallel num_threads(threads) if (threads > 1)
@@ -351,7 +400,7 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
       if (factor) build_incomplete_cholesky_interleaved(ws, tau);
       barrier.set_parts(parts);
     }
-    const int iterations = cg_iterations(ws, settings, target, result.warm, t, parts, barrier);
+    const int iterations = cg_iterations(ws, settings, target, result.warm, scale, t, parts, barrier);
     if (t == 0) {
       result.iterations = iterations;
       result.threads = parts;
@@ -362,11 +411,19 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
     record_cost(tuning, result.threads > 1, double(std::chrono::duration_cast<std::chrono::nanoseconds>(
                                           std::chrono::steady_clock::now() - start).count()),
                 result.iterations, m);
-  multiply(ws, ws.xc, ws.q, 1);
+  // ||b - A x||, in index order, without storing A x.
+  const std::int32_t* nb = ws.neighbours.data();
+  const double* x = ws.xc.data();
   double r2 = 0.0;
-  for (std::size_t i = 0; i < m; ++i) r2 += (ws.bc[i] - ws.q[i]) * (ws.bc[i] - ws.q[i]);
+  for (std::size_t n = 0; n < m; ++n) {
+    const std::int32_t* k = nb + 6 * n;
+    const double ax = ws.diagonal[n] * x[n] - ((x[k[0]] + x[k[1]]) + (x[k[2]] + x[k[3]]) + (x[k[4]] + x[k[5]]));
+    r2 += (ws.bc[n] - ax) * (ws.bc[n] - ax);
+  }
   result.residual = std::sqrt(r2) / b_norm;
-  for (std::size_t i = 0; i < m; ++i) ws.x[ws.cells[i]] = ws.xc[i];
+  // Back on the box: off the unknowns compact is m, whose sentinel holds 0.
+  const std::int32_t* compact = ws.compact.data();
+  parallel_for(ws.x.size(), caller_threads, [&](std::size_t c) { ws.x[c] = x[compact[c]]; });
   return result;
 }
 

@@ -21,19 +21,53 @@ double net_outflow(const State& s, int i, int j, int k) {
   return sum;
 }
 
+// One box row of a face component: flags and velocities from the row's first
+// face, and the distance to the face above each cell along the component's axis.
+struct FaceRow {
+  const std::uint8_t* flags;
+  const float* u;
+  std::ptrdiff_t up;
+};
+
+// The cells [0, count) of one box row: unknown, open neighbours and right-hand
+// side, the operations of open_neighbours and scale * net_outflow, written for
+// every cell without branches (a cell that is not fluid gets unknown 0, open
+// 0 and b 0; finalize reads open and b on the unknowns only).
+FLIPBENCH_KERNEL void assemble_row(const std::uint8_t* __restrict type, const FaceRow (&rows)[3], double scale,
+                                   int count, std::uint8_t* __restrict unknown, std::uint8_t* __restrict open,
+                                   double* __restrict b) {
+  for (int i = 0; i < count; ++i) {
+    const bool fluid = type[i] == kFluid;
+    unsigned bits = 0;
+    double outflow = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      const FaceRow& f = rows[a];
+      bits |= unsigned(!(f.flags[i] & kFaceSolid)) << (2 * a);
+      bits |= unsigned(!(f.flags[i + f.up] & kFaceSolid)) << (2 * a + 1);
+      outflow += double(f.u[i + f.up]) - double(f.u[i]);
+    }
+    unknown[i] = fluid;
+    open[i] = fluid ? std::uint8_t(bits) : std::uint8_t(0);
+    b[i] = fluid ? scale * outflow : 0.0;
+  }
+}
+
 void assemble_pressure(State& s, PoissonWorkspace& ws) {
   ws.reset(s.cells, 0.0);
   const double scale = -(s.config.density / s.dt) * s.h;  // h^2 * (-(rho0/dt) * outflow / h)
   const Dims d = s.cells;
   parallel_planes(d.nz, std::size_t(d.nx) * d.ny, s.threads, [&](int k) {
-    for (int j = 0; j < d.ny; ++j)
-      for (int i = 0; i < d.nx; ++i) {
-        const std::size_t c = d.index(i, j, k);
-        if (s.cell_type[c] != kFluid) continue;
-        ws.unknown[c] = 1;
-        ws.open[c] = open_neighbours(s, i, j, k);
-        ws.b[c] = scale * net_outflow(s, i, j, k);
+    for (int j = 0; j < d.ny; ++j) {
+      FaceRow rows[3];
+      for (int a = 0; a < 3; ++a) {
+        const Dims f = face_dims(d, a);
+        const std::size_t first = f.index(0, j, k);
+        rows[a] = {s.face_flags[a].data.data() + first, s.velocity[a].data.data() + first, f.stride(a)};
       }
+      const std::size_t c = d.index(0, j, k);
+      assemble_row(s.cell_type.data.data() + c, rows, scale, d.nx, ws.unknown.data() + c, ws.open.data() + c,
+                   ws.b.data() + c);
+    }
   });
   ws.finalize(s.threads);
 }
