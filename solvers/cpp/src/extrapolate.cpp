@@ -20,16 +20,27 @@ struct Update {
   float value;
 };
 
-// Whether any of faces f..f+7 has a valid neighbour along x, y or z (flags
-// are 0 or 1; all 8-byte windows lie inside the array for an inner row).
-inline bool any_valid_neighbour8(const std::uint8_t* v, std::size_t f, std::ptrdiff_t sy, std::ptrdiff_t sz) {
+constexpr std::uint64_t kLowBits = 0x0101010101010101ull;  // bit 0 of each byte
+static_assert((kFaceSolid & (kFaceSolid - 1)) == 0, "kFaceSolid is one bit");
+constexpr int kSolidShift = __builtin_ctz(kFaceSolid);
+
+inline std::uint64_t load8(const std::uint8_t* p) {
+  std::uint64_t window;
+  std::memcpy(&window, p, sizeof window);
+  return window;
+}
+
+// Which of the inner faces f..f+7 the layer makes valid: byte b is 1 where
+// face f + b is neither valid nor solid and has a valid neighbour along x, y
+// or z (valid flags are 0 or 1; all 8-byte windows lie inside the array for
+// an inner row).
+inline std::uint64_t candidates8(const std::uint8_t* v, const std::uint8_t* flags, std::size_t f, std::ptrdiff_t sy,
+                                 std::ptrdiff_t sz) {
   std::uint64_t any = 0;
-  for (const std::ptrdiff_t offset : {std::ptrdiff_t(-1), std::ptrdiff_t(1), -sy, sy, -sz, sz}) {
-    std::uint64_t window;
-    std::memcpy(&window, v + std::ptrdiff_t(f) + offset, sizeof window);
-    any |= window;
-  }
-  return any != 0;
+  for (const std::ptrdiff_t offset : {std::ptrdiff_t(-1), std::ptrdiff_t(1), -sy, sy, -sz, sz})
+    any |= load8(v + std::ptrdiff_t(f) + offset);
+  const std::uint64_t solid = (load8(flags + f) >> kSolidShift) & kLowBits;
+  return any & ~(load8(v + f) | solid) & kLowBits;
 }
 
 // The new faces of one layer, per z plane: each layer reads only the previous
@@ -54,29 +65,34 @@ void scan_plane(const State& s, int a, int k, std::vector<Update>& found) {
   const std::ptrdiff_t sy = d.stride(1), sz = d.stride(2);
   found.clear();
   const std::uint8_t* v = valid.data.data();
+  // An inner face (all six neighbours exist): count without branches.
+  // Adding 0.0 for an invalid neighbour leaves the sum exact (it starts at
+  // +0.0, so it is never -0.0).
+  const auto inner_face = [&](std::size_t f) {
+    const int count = v[f - 1] + v[f + 1] + v[f - sy] + v[f + sy] + v[f - sz] + v[f + sz];
+    if (count == 0) return;
+    double sum = 0.0;
+    for (std::ptrdiff_t st : {std::ptrdiff_t(1), sy, sz}) {
+      sum += v[f - st] ? double(u[f - st]) : 0.0;
+      sum += v[f + st] ? double(u[f + st]) : 0.0;
+    }
+    found.push_back({f, float(sum / count)});
+  };
   for (int j = 0; j < d.ny; ++j) {
     const bool inner_row = j > 0 && j + 1 < d.ny && k > 0 && k + 1 < d.nz;
     for (int i = 0; i < d.nx; ++i) {
       const std::size_t f = d.index(i, j, k);
-      // Eight inner faces none of whose neighbours is valid would each be
-      // skipped below (count 0): test their neighbour flags eight at a time.
-      if (inner_row && i > 0 && i + 8 < d.nx && !any_valid_neighbour8(v, f, sy, sz)) {
+      // Eight inner faces at a time: only those the test marks (most are
+      // valid, solid or far from any valid face), in ascending order.
+      if (inner_row && i > 0 && i + 8 < d.nx) {
+        for (std::uint64_t marked = candidates8(v, flags, f, sy, sz); marked != 0; marked &= marked - 1)
+          inner_face(f + std::size_t(__builtin_ctzll(marked) / 8));
         i += 7;
         continue;
       }
       if (valid[f] || (flags[f] & kFaceSolid)) continue;
       if (inner_row && i > 0 && i + 1 < d.nx) {
-        // All six neighbours exist: count without branches; most air faces
-        // have none valid. Adding 0.0 for an invalid one leaves the sum
-        // exact (it starts at +0.0, so it is never -0.0).
-        const int count = v[f - 1] + v[f + 1] + v[f - sy] + v[f + sy] + v[f - sz] + v[f + sz];
-        if (count == 0) continue;
-        double sum = 0.0;
-        for (std::ptrdiff_t st : {std::ptrdiff_t(1), sy, sz}) {
-          sum += v[f - st] ? double(u[f - st]) : 0.0;
-          sum += v[f + st] ? double(u[f + st]) : 0.0;
-        }
-        found.push_back({f, float(sum / count)});
+        inner_face(f);
         continue;
       }
       const int at[3] = {i, j, k};
@@ -126,12 +142,22 @@ void extrapolate_in_team(State& s, const PlaneList& planes, PlaneUpdates& update
     });
   }
   if (s.config.transfer != Transfer::flip) return;
+  // Only valid faces can need it: P2G left u = u_old = 0 on every face it did
+  // not sample, and until here only fluid-adjacent faces (gravity, viscosity;
+  // the pressure gradient, which is 0 between two cells off the fluid) and
+  // this stage's layers changed u; all those are valid now. So the pass
+  // tests eight valid flags at a time and reads the accumulators only there.
   for (int a = 0; a < 3; ++a) {
     const FaceAccumulator* acc = s.accumulator[a].data();
+    const std::uint8_t* valid = s.face_valid[a].data.data();
     const float* u = s.velocity[a].data.data();
     float* old = s.velocity_old[a].data.data();
-    team_for_nowait(s.velocity[a].size(), [&](std::size_t f) {
-      if (!(acc[f].weight > 0.0)) old[f] = u[f];
+    const std::size_t n = s.velocity[a].size();
+    team_for_nowait((n + 7) / 8, [&](std::size_t block) {
+      const std::size_t first = 8 * block, end = std::min(n, first + 8);
+      if (end - first == 8 && load8(valid + first) == 0) return;
+      for (std::size_t f = first; f < end; ++f)
+        if (valid[f] && !(acc[f].weight > 0.0)) old[f] = u[f];
     });
   }
 }
