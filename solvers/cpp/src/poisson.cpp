@@ -53,7 +53,7 @@ std::size_t capacity_bytes(const std::vector<T>& v) {
 
 std::size_t memory_bytes(const PoissonWorkspace& ws) {
   std::size_t total = capacity_bytes(ws.open) + capacity_bytes(ws.unknown) + capacity_bytes(ws.cells) +
-                      capacity_bytes(ws.compact) + capacity_bytes(ws.neighbours) + capacity_bytes(ws.part_rows) +
+                      capacity_bytes(ws.compact) + capacity_bytes(ws.row_first) + capacity_bytes(ws.neighbours) + capacity_bytes(ws.part_rows) +
                       capacity_bytes(ws.row_unknowns) + capacity_bytes(ws.block_bounds) +
                       capacity_bytes(ws.sweep_rows) + capacity_bytes(ws.sweep_groups) +
                       capacity_bytes(ws.sweep_part_groups) +
@@ -89,6 +89,7 @@ void PoissonWorkspace::reset(const Dims& d, double diagonal_shift) {
   // when its fluid region grows (tests/allocation_test.cpp).
   if (cells.capacity() < n) {
     cells.reserve(n);
+    row_first.reserve(std::size_t(d.ny) * std::size_t(d.nz) + 1);
     neighbours.reserve(6 * n);
     for (std::vector<double>* v : {&diagonal, &precon, &xc, &bc, &r, &z, &s, &q, &w}) v->reserve(n + 1);
     for (std::vector<double>& p : partial) p.reserve(n / kReductionBlock + 1);
@@ -115,23 +116,38 @@ bool pin_closed_system(PoissonWorkspace& ws) {
   return true;
 }
 
-// The compact unknown list and the box -> compact map (m off the unknowns),
-// in one pass after counting the unknowns.
-void index_unknowns(PoissonWorkspace& ws) {
+// The unknowns per box row (row_first), then the compact unknown list and the
+// box -> compact map (m off the unknowns) in one pass, each row from its first
+// unknown: both passes shared out by z planes on a large box.
+void index_unknowns(PoissonWorkspace& ws, int threads) {
+  const Dims d = ws.dims;
+  const std::size_t nx = std::size_t(d.nx), ny = std::size_t(d.ny), rows = ny * std::size_t(d.nz);
   const std::uint8_t* unknown = ws.unknown.data();
-  const std::size_t box = ws.unknown.size();
-  std::size_t count = 0;
-  for (std::size_t i = 0; i < box; ++i) count += unknown[i];
-  const std::int32_t m = std::int32_t(count);
-  ws.cells.resize(count);
-  ws.compact.resize(box);
+  ws.row_first.resize(rows + 1);
+  std::uint32_t* first = ws.row_first.data();
+  first[0] = 0;
+  parallel_planes(d.nz, nx * ny, threads, [&](int k) {
+    for (std::size_t r = std::size_t(k) * ny; r < std::size_t(k + 1) * ny; ++r) {
+      std::uint32_t count = 0;
+      for (std::size_t i = r * nx; i < (r + 1) * nx; ++i) count += unknown[i];
+      first[r + 1] = count;
+    }
+  });
+  for (std::size_t r = 0; r < rows; ++r) first[r + 1] += first[r];
+  const std::int32_t m = std::int32_t(first[rows]);
+  ws.cells.resize(first[rows]);
+  ws.compact.resize(ws.unknown.size());
   std::uint32_t* cells = ws.cells.data();
   std::int32_t* compact = ws.compact.data();
-  std::int32_t n = 0;
-  for (std::size_t i = 0; i < box; ++i) {
-    compact[i] = unknown[i] ? n : m;
-    if (unknown[i]) cells[n++] = std::uint32_t(i);
-  }
+  parallel_planes(d.nz, nx * ny, threads, [&](int k) {
+    for (std::size_t r = std::size_t(k) * ny; r < std::size_t(k + 1) * ny; ++r) {
+      std::int32_t n = std::int32_t(first[r]);
+      for (std::size_t i = r * nx; i < (r + 1) * nx; ++i) {
+        compact[i] = unknown[i] ? n : m;
+        if (unknown[i]) cells[n++] = std::uint32_t(i);
+      }
+    }
+  });
 }
 
 // Sizes a compact vector to m + 1 with the zero sentinel at m. The other
@@ -185,11 +201,11 @@ bool couple_unknowns(PoissonWorkspace& ws, int threads) {
 }  // namespace
 
 void PoissonWorkspace::finalize(int threads) {
-  index_unknowns(*this);
+  index_unknowns(*this, threads);
   // A positive shift (viscosity) is never singular; a closed system is
   // indexed again once its first unknown is pinned.
   if (couple_unknowns(*this, threads) && shift == 0.0 && pin_closed_system(*this)) {
-    index_unknowns(*this);
+    index_unknowns(*this, threads);
     couple_unknowns(*this, threads);
   }
   const std::size_t m = cells.size();

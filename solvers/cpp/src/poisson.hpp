@@ -38,6 +38,9 @@ struct PoissonWorkspace {
   std::vector<double> x;              // solution on the box (0 off the unknowns)
   // Compact, built by finalize().
   std::vector<std::uint32_t> cells;       // box index of each unknown, ascending
+  // Per box row (fixed y and z, row j + ny k), the unknowns before it; ny nz + 1
+  // entries, so row r holds the unknowns [row_first[r], row_first[r + 1]).
+  std::vector<std::uint32_t> row_first;
   std::vector<std::int32_t> compact;      // box index -> unknown index or -1
   // 6 per unknown: the coupled neighbour's unknown index, or m (= cells.size())
   // when not coupled. Every compact vector has a zero sentinel at index m, so

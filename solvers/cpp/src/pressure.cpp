@@ -110,9 +110,33 @@ FLIPBENCH_KERNEL void subtract_row(float* __restrict u, const std::uint8_t* __re
 
 }  // namespace
 
+namespace {
+
+// When q is the shared workspace's x (0 off its unknowns) on the cell box and
+// scale > 0, its per-row unknown bounds: a face between two cells of rows
+// without an unknown then keeps its value bit for bit (u - scale * (0 - 0) is
+// u - (+0), which is u for every u), so its row is skipped. Else nullptr.
+const std::uint32_t* rows_to_skip(const State& s, const std::vector<double>& q, double scale) {
+  const PoissonWorkspace* ws = s.poisson.get();
+  const Dims d = s.cells;
+  if (!ws || &q != &ws->x || !(scale > 0.0)) return nullptr;
+  if (ws->dims.nx != d.nx || ws->dims.ny != d.ny || ws->dims.nz != d.nz) return nullptr;
+  if (ws->row_first.size() != std::size_t(d.ny) * std::size_t(d.nz) + 1) return nullptr;
+  return ws->row_first.data();
+}
+
+}  // namespace
+
 void subtract_cell_gradient(State& s, const std::vector<double>& q, double factor, FaceFields& target) {
   const Dims d = s.cells;
   const double scale = factor / s.h;
+  const std::uint32_t* row_first = rows_to_skip(s, q, scale);
+  // Whether cell row (j, k) has no unknown (rows outside the box have none).
+  const auto no_unknowns = [&](int j, int k) {
+    if (j < 0 || j >= d.ny || k < 0 || k >= d.nz) return true;
+    const std::size_t r = std::size_t(j) + std::size_t(d.ny) * std::size_t(k);
+    return row_first[r + 1] == row_first[r];
+  };
   for (int a = 0; a < 3; ++a) {
     const Dims f = face_dims(d, a);
     const std::ptrdiff_t below = d.stride(a);
@@ -128,6 +152,7 @@ void subtract_cell_gradient(State& s, const std::vector<double>& q, double facto
     };
     parallel_planes(f.nz, std::size_t(f.nx) * f.ny, s.threads, [&](int k) {
       for (int j = 0; j < f.ny; ++j) {
+        if (row_first && no_unknowns(j, k) && no_unknowns(a == 1 ? j - 1 : j, a == 2 ? k - 1 : k)) continue;
         const bool boundary_row = (a == 1 && (j == 0 || j == d.ny)) || (a == 2 && (k == 0 || k == d.nz));
         if (boundary_row) {
           for (int i = 0; i < f.nx; ++i) one_face(i, j, k);

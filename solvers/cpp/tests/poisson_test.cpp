@@ -302,5 +302,74 @@ TEST(Multigrid, SolvesAClosedPinnedSystem) {
   EXPECT_LE(box_residual(ws), 1e-8);
 }
 
+// A closed box of unknowns (pinned by finalize) with a pseudo-random
+// right-hand side of nonzero sum.
+void fill_closed_box(PoissonWorkspace& ws, const Dims& d, int threads, std::uint32_t seed) {
+  ws.reset(d, 0.0);
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const std::size_t c = d.index(i, j, k);
+        std::uint8_t open = 0;
+        const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
+        for (int a = 0; a < 3; ++a) {
+          if (at[a] > 0) open |= neighbour_bit(a, 0);
+          if (at[a] + 1 < n[a]) open |= neighbour_bit(a, 1);
+        }
+        seed = seed * 1664525u + 1013904223u;
+        ws.open[c] = open;
+        ws.unknown[c] = 1;
+        ws.b[c] = double(seed >> 8) / double(1u << 24) - 0.25;
+      }
+  ws.finalize(threads);
+}
+
+// reset keeps b, x and the compact vectors as they were (finalize and the
+// solve write each entry before reading it): a workspace that solved other
+// systems before, larger and smaller, open and closed, cold and warm, gives a
+// fresh workspace's bits, and row_first counts each box row's unknowns.
+TEST(PoissonWorkspaceReuse, GivesTheBitsOfAFreshWorkspace) {
+  const Dims d{24, 20, 16};
+  std::vector<float> guess(d.size());
+  for (std::size_t c = 0; c < guess.size(); ++c) guess[c] = float(0.01 * std::sin(0.37 * double(c)));
+  SolveSettings with_multigrid = settings(Preconditioner::mic0);
+  with_multigrid.multigrid = true;
+  for (const SolveSettings& solve : {settings(Preconditioner::mic0), settings(Preconditioner::mic0_blocks),
+                                     settings(Preconditioner::none), with_multigrid})
+    for (int threads : {1, 2})
+      for (const float* start : {static_cast<const float*>(nullptr), static_cast<const float*>(guess.data())}) {
+        PoissonWorkspace reused, fresh;
+        fill_walled_box(reused, Dims{30, 22, 18}, threads, 4, 99u, 0.0);
+        solve_pcg(reused, SolveKind::pressure, solve, threads, start ? guess.data() : nullptr);
+        fill_closed_box(reused, Dims{12, 10, 8}, threads, 5u);
+        solve_pcg(reused, SolveKind::density, solve, threads);
+        fill_walled_box(reused, d, threads, 10, 12345u, 0.0);
+        fill_walled_box(fresh, d, threads, 10, 12345u, 0.0);
+        const SolveResult a = solve_pcg(reused, SolveKind::pressure, solve, threads, start);
+        const SolveResult b = solve_pcg(fresh, SolveKind::pressure, solve, threads, start);
+        ASSERT_GT(b.iterations, 0);
+        EXPECT_EQ(a.iterations, b.iterations);
+        EXPECT_EQ(a.warm, b.warm);
+        EXPECT_EQ(a.residual, b.residual);
+        EXPECT_EQ(reused.x, fresh.x);
+        fill_closed_box(reused, Dims{12, 10, 8}, threads, 5u);
+        fill_closed_box(fresh, Dims{12, 10, 8}, threads, 5u);
+        const SolveResult c = solve_pcg(reused, SolveKind::density, solve, threads);
+        const SolveResult e = solve_pcg(fresh, SolveKind::density, solve, threads);
+        ASSERT_GT(e.iterations, 0);
+        EXPECT_EQ(c.iterations, e.iterations);
+        EXPECT_EQ(reused.x, fresh.x);
+      }
+  PoissonWorkspace ws;
+  fill_walled_box(ws, d, 1, 10, 12345u, 0.0);
+  ASSERT_EQ(ws.row_first.size(), std::size_t(d.ny * d.nz) + 1);
+  for (std::size_t r = 0; r < std::size_t(d.ny * d.nz); ++r) {
+    std::uint32_t count = 0;
+    for (int i = 0; i < d.nx; ++i) count += ws.unknown[r * std::size_t(d.nx) + std::size_t(i)];
+    EXPECT_EQ(ws.row_first[r + 1] - ws.row_first[r], count) << "row " << r;
+  }
+  EXPECT_EQ(ws.row_first.back(), ws.cells.size());
+}
+
 }  // namespace
 }  // namespace flipcore

@@ -3,6 +3,8 @@
 #include <cmath>
 
 #include "flipcore/stages.hpp"
+#include "internal.hpp"
+#include "poisson.hpp"
 #include "scene.hpp"
 
 namespace flipcore {
@@ -142,6 +144,49 @@ TEST(Pressure, ClosedCompletelyFilledContainerStaysStill) {
   long fluid = 0;
   for (std::uint8_t t : st.cell_type.data) fluid += t == kFluid;
   EXPECT_EQ(fluid, 8 * 8 * 8);  // nothing collapsed against a wall
+}
+
+// subtract_cell_gradient skips the face rows between cell rows without an
+// unknown when q is the workspace's x: on a field with arbitrary values
+// (-0.0 and large ones among them) it gives the bits of the full pass, which
+// runs when q is a copy.
+TEST(Pressure, GradientWithRowsSkippedGivesTheFullPassBits) {
+  testing::Scene s = testing::make_scene(16, 12, 10, 0.05);
+  testing::add_box(s, {0.1, 0.0, 0.1}, {0.45, 0.3, 0.35}, 1.0, {1.0, -0.5, 0.25});
+  Solver solver = s.solver();
+  solver.run_stage(Stage::density_estimate);
+  solver.run_stage(Stage::p2g);
+  solver.run_stage(Stage::forces);
+  solver.run_stage(Stage::pressure);
+  State& st = solver.mutable_state();
+  const PoissonWorkspace& ws = *st.poisson;
+  long empty = 0, filled = 0;
+  for (std::size_t r = 0; r + 1 < ws.row_first.size(); ++r) (ws.row_first[r + 1] == ws.row_first[r] ? empty : filled)++;
+  ASSERT_GT(empty, 0);
+  ASSERT_GT(filled, 0);
+  FaceFields skipped = st.velocity;
+  std::uint32_t seed = 7u;
+  for (Field<float>& f : skipped)
+    for (float& u : f.data) {
+      seed = seed * 1664525u + 1013904223u;
+      u = seed % 5 == 0 ? -0.0f : float(int(seed >> 8) - (1 << 23)) * 1e-3f;
+    }
+  FaceFields full = skipped;
+  const FaceFields before = skipped;
+  const std::vector<double> copy = ws.x;
+  const double factor = st.dt / st.config.density;
+  subtract_cell_gradient(st, ws.x, factor, skipped);
+  subtract_cell_gradient(st, copy, factor, full);
+  long changed = 0;
+  for (int a = 0; a < 3; ++a) {
+    ASSERT_EQ(skipped[a].data.size(), full[a].data.size());
+    for (std::size_t f = 0; f < full[a].data.size(); ++f) {
+      EXPECT_EQ(std::signbit(skipped[a].data[f]), std::signbit(full[a].data[f])) << a << " " << f;
+      EXPECT_EQ(skipped[a].data[f], full[a].data[f]) << a << " " << f;
+      changed += full[a].data[f] != before[a].data[f];
+    }
+  }
+  EXPECT_GT(changed, 0);
 }
 
 }  // namespace
