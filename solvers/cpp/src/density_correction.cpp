@@ -2,7 +2,9 @@
 // with the adaptive threshold. Solves for q = (dt^2/rho0) p2 and moves particles
 // by -grad q; velocities are left alone.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <limits>
 
 #include "dispatch.hpp"
 #include "flipcore/stages.hpp"
@@ -13,13 +15,8 @@
 namespace flipcore {
 namespace {
 
-// An under-dense cell touching air is left out in two_sided mode (Kugelstadt et
-// al.): its particles are not pulled in towards the liquid, so a free surface is
-// not sucked together; it then acts as air (q = 0).
-bool under_dense_surface_cell(const State& s, int i, int j, int k) {
-  const std::size_t c = s.cells.index(i, j, k);
-  if (!(s.density[c] < 1.0f)) return false;
-  const std::uint8_t open = open_neighbours(s, i, j, k);
+// Whether cell c reaches an AIR cell through one of its `open` neighbours.
+bool touches_air(const State& s, std::size_t c, std::uint8_t open) {
   for (int a = 0; a < 3; ++a)
     for (int up = 0; up < 2; ++up) {
       if (!(open & neighbour_bit(a, up))) continue;
@@ -27,31 +24,6 @@ bool under_dense_surface_cell(const State& s, int i, int j, int k) {
       if (s.cell_type[up ? c + st : c - st] == kAir) return true;
     }
   return false;
-}
-
-// Marks the solve cells and returns how many there are (before any pinning):
-// FLUID cells, less (two_sided) the under-dense ones that touch air; `local`
-// keeps only those near a triggered cell (local_scope.cpp).
-long select_solve_cells(State& s) {
-  std::vector<std::uint8_t>& solve = s.dc->solve_cell.data;
-  const DensityCorrectionSettings& dc = s.config.density_correction;
-  const bool two_sided = dc.sides == DensitySides::two_sided;
-  const Dims d = s.cells;
-  long count = 0;  // an integer sum: the same in any order
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(+ : count) \
-    if (worth_a_region(s.threads, s.particles.count))
-  for (int k = 0; k < d.nz; ++k)
-    for (int j = 0; j < d.ny; ++j)
-      for (int i = 0; i < d.nx; ++i) {
-        const std::size_t c = d.index(i, j, k);
-        bool in = s.cell_type[c] == kFluid;
-        if (in && two_sided) in = !under_dense_surface_cell(s, i, j, k);
-        solve[c] = in;
-        count += in;
-      }
-  if (dc.scope != DensityScope::local) return count;
-  restrict_to_local_window(s);
-  return long(std::count(solve.begin(), solve.end(), std::uint8_t{1}));
 }
 
 // The per-cell right-hand side h^2 * clamp(rho_i/rho0 - 1, -c, c) (two_sided)
@@ -63,23 +35,70 @@ double density_error(double ratio, const DensityCorrectionSettings& dc) {
   return std::min(std::max(excess, lower), dc.max_error);
 }
 
-// sum over non-solid neighbours of (q_i - q_n) = h^2 * density_error(rho_i/rho0).
-void assemble_density_system(State& s, PoissonWorkspace& ws) {
-  ws.reset(s.cells, 0.0);
-  const Dims d = s.cells;
-  const double h2 = s.h * s.h;
+// Solve cell c's equation: sum over its non-solid (`open`) neighbours of
+// (q_i - q_n) = h^2 * density_error(rho_i/rho0).
+void write_equation(const State& s, PoissonWorkspace& ws, std::size_t c, std::uint8_t open) {
+  ws.unknown[c] = 1;
+  ws.open[c] = open;
+  ws.b[c] = s.h * s.h * density_error(double(s.density[c]), s.config.density_correction);
+}
+
+// What select_solve_cells found: the solve cells (before any pinning), and
+// whether one of them (before the local scope's restriction) lies above
+// resample_above.
+struct SolveCells {
+  long count = 0;
+  bool any_to_resample = false;
+};
+
+// Marks the solve cells and returns how many there are (before any pinning):
+// FLUID cells, less (two_sided) the under-dense ones that touch air: such a
+// cell's particles are not pulled in towards the liquid (Kugelstadt et al.),
+// so a free surface is not sucked together; it acts as air (q = 0). With `ws`
+// (reset, the global scope) each solve cell's equation is written in the same
+// pass, which finds a cell's open neighbours once. Without it `local` keeps
+// only the cells near a triggered one (local_scope.cpp), and
+// assemble_density_system writes their equations. A grid loop: on one thread
+// below kMinParallelItems cells, where a region would cost more to wake
+// (tens of microseconds) than the loop takes.
+SolveCells select_solve_cells(State& s, PoissonWorkspace* ws) {
+  std::vector<std::uint8_t>& solve = s.dc->solve_cell.data;
   const DensityCorrectionSettings& dc = s.config.density_correction;
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (worth_a_region(s.threads, s.particles.count))
+  const bool two_sided = dc.sides == DensitySides::two_sided;
+  const Dims d = s.cells;
+  long count = 0;  // an integer sum and a logical or: the same in any order
+  int dense = 0;
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(+ : count) reduction(| : dense) \
+    if (worth_a_region(s.threads, d.size()))
   for (int k = 0; k < d.nz; ++k)
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
         const std::size_t c = d.index(i, j, k);
-        if (!s.dc->solve_cell[c]) continue;
-        ws.unknown[c] = 1;
-        ws.open[c] = open_neighbours(s, i, j, k);
-        ws.b[c] = h2 * density_error(double(s.density[c]), dc);
+        bool in = s.cell_type[c] == kFluid;
+        const bool under_dense = two_sided && s.density[c] < 1.0f;
+        const std::uint8_t open = in && (ws || under_dense) ? open_neighbours(s, i, j, k) : 0;
+        if (in && under_dense) in = !touches_air(s, c, open);
+        solve[c] = in;
+        count += in;
+        dense |= int(in && double(s.density[c]) > dc.resample_above);  // resample_degenerate_cells' test
+        if (ws && in) write_equation(s, *ws, c, open);
       }
-  ws.finalize(s.threads);
+  if (dc.scope != DensityScope::local) return {count, dense != 0};
+  restrict_to_local_window(s);  // a subset: none to resample stays none
+  return {long(std::count(solve.begin(), solve.end(), std::uint8_t{1})), dense != 0};
+}
+
+// The local scope's equations, on its restricted solve cells (a grid loop, as above).
+void assemble_density_system(State& s, PoissonWorkspace& ws) {
+  ws.reset(s.cells, 0.0);
+  const Dims d = s.cells;
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) if (worth_a_region(s.threads, d.size()))
+  for (int k = 0; k < d.nz; ++k)
+    for (int j = 0; j < d.ny; ++j)
+      for (int i = 0; i < d.nx; ++i) {
+        const std::size_t c = d.index(i, j, k);
+        if (s.dc->solve_cell[c]) write_equation(s, ws, c, open_neighbours(s, i, j, k));
+      }
 }
 
 // Loads the positions of particles only[first .. first + count) (or, without a
@@ -99,13 +118,16 @@ void load_listed_batch(const Particles& p, const std::vector<std::uint32_t>* onl
 }
 
 // Moves the particles only[first .. first + lanes) (without a list, [first,
-// first + lanes)) by -interp(grad q) and records each one's squared move.
-FLIPBENCH_KERNEL void displace_batch(State& s, const std::vector<std::uint32_t>* only, std::size_t first,
-                                     int lanes) {
+// first + lanes)) by -interp(grad q); returns the largest squared move of the
+// batch (NaN if any is), as float, the precision the moves are taken in.
+FLIPBENCH_KERNEL double displace_batch(State& s, const std::vector<std::uint32_t>* only, std::size_t first,
+                                       int lanes) {
   Particles& p = s.particles;
   alignas(32) float x[3][kBatch], dx[3][kBatch];
   load_listed_batch(p, only, first, lanes, x);
   sample_faces(s.dc->displacement, s.inv_h, s.cells, x, dx);
+  float largest = 0.0f;
+  bool not_a_number = false;
   for (int l = 0; l < lanes; ++l) {
     const std::size_t n = first + std::size_t(l);
     const std::size_t q = only ? (*only)[n] : n;
@@ -115,24 +137,56 @@ FLIPBENCH_KERNEL void displace_batch(State& s, const std::vector<std::uint32_t>*
       moved[a] = x[a][l] - dx[a][l];
       length2 += double(dx[a][l]) * dx[a][l];
     }
-    s.dc->move_length[n] = float(length2);
+    const float moved2 = float(length2);
+    largest = moved2 > largest ? moved2 : largest;
+    not_a_number = not_a_number || moved2 != moved2;
     keep_particle_inside(s, moved, nullptr);
     for (int a = 0; a < 3; ++a) p.pos(a)[q] = moved[a];
   }
+  return not_a_number ? std::numeric_limits<double>::quiet_NaN() : double(largest);
 }
+
+// Batches of one block of the largest-move reduction: 512 x kBatch = 4,096
+// particles, so a block's maximum is kept per block and the blocks' in order
+// (a maximum is the same in any order; the order only picks which NaN).
+constexpr std::size_t kBatchesPerBlock = kReductionBlock / kBatch;
 
 // Moves every particle (or those of `only`) by -interp(grad q), kBatch at a
 // time (stencil_batch.hpp: the same samples bit for bit); returns the largest
-// move [m] before the particles are kept inside.
-double displace_particles(State& s, const std::vector<std::uint32_t>* only) {
-  std::vector<float>& moved_by = s.dc->move_length;
+// move [m] before the particles are kept inside, taken batch by batch in the
+// same pass (a separate pass over a per-particle scratch cost a parallel
+// region and 0.2 ms per step on dense_blob). With `left`, the same region then
+// checks, once every batch has moved, whether the particles still lie in their
+// sorted tiles (check_sorted_slabs_in_team, sort.cpp): one region to wake
+// instead of two.
+double displace_particles(State& s, const std::vector<std::uint32_t>* only, std::atomic<bool>* left) {
   const std::size_t count = only ? only->size() : s.particles.count;
-  moved_by.resize(s.particles.count);  // sized once, whatever `only` holds
-  parallel_for((count + kBatch - 1) / kBatch, s.threads, [&](std::size_t b) {
-    const std::size_t first = b * kBatch;
-    displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first)));
-  }, kMinParallelItems / kBatch);
-  return std::sqrt(parallel_max(count, s.threads, [&](std::size_t n) { return double(moved_by[n]); }));
+  const std::size_t batches = (count + kBatch - 1) / kBatch;
+  const std::size_t blocks = (batches + kBatchesPerBlock - 1) / kBatchesPerBlock;
+  std::vector<double>& largest = reduction_scratch(blocks);
+  const long block_count = long(blocks);
+  const bool parallel = s.threads > 1 && batches >= kMinParallelItems / kBatch;
+  StageTeam team(s.threads);
+#pragma omp parallel num_threads(s.threads) if (parallel)
+  {
+#pragma omp for schedule(dynamic, 1) nowait
+    for (long k = 0; k < block_count; ++k) {
+      double m = 0.0;
+      const std::size_t end = std::min(batches, std::size_t(k + 1) * kBatchesPerBlock);
+      for (std::size_t b = std::size_t(k) * kBatchesPerBlock; b < end; ++b) {
+        const std::size_t first = b * kBatch;
+        m = max_keeping_nan(m, displace_batch(s, only, first, int(std::min<std::size_t>(kBatch, count - first))));
+      }
+      largest[std::size_t(k)] = m;
+    }
+    if (left) {
+      team.wait();
+      check_sorted_slabs_in_team(s, *left);
+    }
+  }
+  double m = 0.0;
+  for (double block : largest) m = max_keeping_nan(m, block);
+  return std::sqrt(m);
 }
 
 // One pass: threshold, solve cells, resampling, density solve and moves, from
@@ -143,14 +197,20 @@ bool correct_density_once(State& s, bool first) {
   const DensityCorrectionSettings& dc = s.config.density_correction;
   const long over = mark_cells_over_threshold(s, s.dc->triggered);
   const bool triggered = dc.mode == DensityMode::always || (dc.mode == DensityMode::adaptive && over > 0);
-  const long solve_cells = triggered ? select_solve_cells(s) : 0;
+  const bool local = dc.scope == DensityScope::local;
+  SolveCells solve;
+  if (triggered) {
+    PoissonWorkspace& ws = poisson_workspace(s);
+    if (!local) ws.reset(s.cells, 0.0);  // the global scope's equations are written as its cells are selected
+    solve = select_solve_cells(s, local ? nullptr : &ws);
+  }
   if (first) {  // the step's trigger and solve set are those of its first pass
     st.dc_cells_over = over;
     st.dc_triggered = triggered;
-    st.dc_solve_cells = solve_cells;
+    st.dc_solve_cells = solve.count;
   }
   if (!triggered) return false;
-  if (dc.resample) {
+  if (dc.resample && solve.any_to_resample) {  // else its pass over the cells would find none
     const long resampled = resample_degenerate_cells(s);
     st.dc_resampled_cells += resampled;
     if (resampled > 0) {
@@ -160,18 +220,26 @@ bool correct_density_once(State& s, bool first) {
     }
   }
   PoissonWorkspace& ws = poisson_workspace(s);
-  assemble_density_system(s, ws);
+  if (local) assemble_density_system(s, ws);
+  ws.finalize(s.threads);
   const SolveResult result = solve_pcg(ws, SolveKind::density, dc.solve, s.threads);
   st.dc_iterations += result.iterations;
   st.dc_residual = result.residual;
   if (result.iterations == 0) return false;  // q = 0: nothing moves
   for (Field<float>& f : s.dc->displacement) f.fill(0.0f);
   subtract_cell_gradient(s, ws.x, -1.0, s.dc->displacement);
-  const bool local = dc.scope == DensityScope::local;
-  const double moved = displace_particles(s, local ? &list_window_particles(s) : nullptr) / s.h;
-  st.dc_max_displacement = max_keeping_nan(st.dc_max_displacement, moved);  // a NaN move stays visible
   // The moves are small (mostly under a cell): usually P2G can skip its re-sort.
-  s.sort.valid = (local && window_particles_stay_near_their_cells(s)) || particles_stay_in_sorted_slabs(s);
+  double moved = 0.0;
+  if (local) {
+    moved = displace_particles(s, &list_window_particles(s), nullptr) / s.h;
+    s.sort.valid = window_particles_stay_near_their_cells(s) || particles_stay_in_sorted_slabs(s);
+  } else {
+    std::atomic<bool> left{false};
+    const bool was_sorted = s.sort.valid;  // else (resampling moved some out) the check answers false
+    moved = displace_particles(s, nullptr, was_sorted ? &left : nullptr) / s.h;
+    s.sort.valid = was_sorted && !left.load();
+  }
+  st.dc_max_displacement = max_keeping_nan(st.dc_max_displacement, moved);  // a NaN move stays visible
   s.grid_velocity_at_particle_valid = false;
   return true;
 }

@@ -1,6 +1,7 @@
 // Counting sort of the particles by cell (stable, so the order does not depend
 // on the thread count); it also yields N_i for the cell classification.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -18,63 +19,74 @@ namespace {
 // without a race (state.cpp sizes the slabs for it).
 constexpr int kSlabSlack = 1;
 
-// The histogram's fixed chunk count (not one per thread): the stable order then
-// never depends on the thread count.
-constexpr int kChunks = 4;
-// Key blocks of the parallel prefix sum over the histogram.
-constexpr std::size_t kPrefixBlocks = 64;
+constexpr int kChunks = SortPass::kChunks;
+constexpr std::size_t kPrefixBlocks = SortPass::kPrefixBlocks;
 
 // The particles of histogram chunk c: [n c / chunks, n (c + 1) / chunks).
 std::size_t chunk_begin(std::size_t n, int c, int chunks) { return n * std::size_t(c) / std::size_t(chunks); }
+
+// The sort keys of particles [begin, end), in a loop of its own, which GCC
+// vectorises (float to int conversions and clamps, lane by lane).
+FLIPBENCH_KERNEL void chunk_keys(const float* x0, const float* x1, const float* x2, float inv_h, const SortKey key_of,
+                                 int n0, int n1, int n2, std::size_t begin, std::size_t end, std::uint32_t* key) {
+  for (std::size_t q = begin; q < end; ++q)
+    key[q] = key_of.of_key_coordinates(sort_cell_coordinate(x0[q], inv_h, n0), sort_cell_coordinate(x1[q], inv_h, n1),
+                                       sort_cell_coordinate(x2[q], inv_h, n2));
+}
 
 // Keys of chunk c's particles and their counts per key (the chunk's histogram row).
 void count_chunk(State& s, int c, int chunks) {
   const Particles& p = s.particles;
   const std::array<int, 3>& ax = s.sort.key_axes;
-  const int n0 = s.cells.extent(ax[0]), n1 = s.cells.extent(ax[1]), n2 = s.cells.extent(ax[2]);
-  const float* x0 = p.pos(ax[0]);
-  const float* x1 = p.pos(ax[1]);
-  const float* x2 = p.pos(ax[2]);
   const std::size_t keys = s.cells.size();
   std::uint32_t* key = s.sort.key.data();
   std::uint32_t* hist = s.sort.histogram.data() + std::size_t(c) * keys;
   std::fill(hist, hist + keys, 0u);
-  const float inv_h = s.inv_h;
-  const SortKey key_of(s);
-  for (std::size_t q = chunk_begin(p.count, c, chunks); q < chunk_begin(p.count, c + 1, chunks); ++q) {
-    const int c0 = sort_cell_coordinate(x0[q], inv_h, n0), c1 = sort_cell_coordinate(x1[q], inv_h, n1),
-              c2 = sort_cell_coordinate(x2[q], inv_h, n2);
-    key[q] = key_of.of_key_coordinates(c0, c1, c2);
-    ++hist[key[q]];
-  }
+  const std::size_t begin = chunk_begin(p.count, c, chunks), end = chunk_begin(p.count, c + 1, chunks);
+  chunk_keys(p.pos(ax[0]), p.pos(ax[1]), p.pos(ax[2]), s.inv_h, SortKey(s), s.cells.extent(ax[0]),
+             s.cells.extent(ax[1]), s.cells.extent(ax[2]), begin, end, key);
+  for (std::size_t q = begin; q < end; ++q) ++hist[key[q]];
 }
+
+// Four float64 lanes (GCC/Clang vector extensions, as transfer.cpp's pairs):
+// the loop below stays in registers, where a lane array on the stack did not
+// (each group of particles loaded and stored it back: 34 us per chunk of
+// 30,000 particles on dense_blob, now 20).
+using Float4 = float __attribute__((vector_size(16)));
+using Double4 = double __attribute__((vector_size(32)));
+using Mask4 = long long __attribute__((vector_size(32)));
 
 // The largest squared speed of chunk c's particles (NaN if any is), in a
 // vectorised loop of its own after the chunk's keys (the velocities are then in
 // L2). The time step needs max |v| each step; measured here, inside the sort's
-// region, it costs no parallel region of its own.
+// region, it costs no parallel region of its own. A maximum is the same in any
+// order, so four lanes give the serial loop's value.
 FLIPBENCH_KERNEL double chunk_max_speed2(const Particles& p, int c, int chunks) {
   const float *vx = p.vel(0), *vy = p.vel(1), *vz = p.vel(2);
-  constexpr int kLanes = 8;  // independent maxima, so the loop is one vector max per lane group
-  alignas(32) double lane[kLanes] = {}, not_a_number[kLanes] = {};  // both double: one vector width
   const std::size_t begin = chunk_begin(p.count, c, chunks), end = chunk_begin(p.count, c + 1, chunks);
+  Double4 lane = {0.0, 0.0, 0.0, 0.0};
+  Mask4 not_a_number = {0, 0, 0, 0};
   std::size_t q = begin;
-  for (; q + kLanes <= end; q += kLanes)
-    for (int l = 0; l < kLanes; ++l) {
-      const double x = vx[q + l], y = vy[q + l], z = vz[q + l], s2 = x * x + y * y + z * z;
-      lane[l] = s2 > lane[l] ? s2 : lane[l];
-      not_a_number[l] = s2 != s2 ? 1.0 : not_a_number[l];
-    }
+  for (; q + 4 <= end; q += 4) {
+    Float4 fx, fy, fz;
+    std::memcpy(&fx, vx + q, sizeof fx);
+    std::memcpy(&fy, vy + q, sizeof fy);
+    std::memcpy(&fz, vz + q, sizeof fz);
+    const Double4 x = __builtin_convertvector(fx, Double4), y = __builtin_convertvector(fy, Double4),
+                  z = __builtin_convertvector(fz, Double4), s2 = x * x + y * y + z * z;
+    lane = s2 > lane ? s2 : lane;
+    not_a_number |= s2 != s2;
+  }
   double m = 0.0;
   bool nan = false;
+  for (int l = 0; l < 4; ++l) {
+    m = lane[l] > m ? lane[l] : m;
+    nan = nan || not_a_number[l] != 0;
+  }
   for (; q < end; ++q) {
     const double x = vx[q], y = vy[q], z = vz[q], s2 = x * x + y * y + z * z;
     m = s2 > m ? s2 : m;
     nan = nan || s2 != s2;
-  }
-  for (int l = 0; l < kLanes; ++l) {
-    m = lane[l] > m ? lane[l] : m;
-    nan = nan || not_a_number[l] != 0.0;
   }
   return nan ? std::numeric_limits<double>::quiet_NaN() : m;
 }
@@ -175,21 +187,21 @@ FLIPBENCH_KERNEL bool all_inside(const float* x, const float* y, std::size_t beg
 
 }  // namespace
 
-// Whether every particle still lies within kSlabSlack cells of the tile
-// (scatter.hpp) it was sorted into, along both tiled axes.
-bool particles_stay_in_sorted_slabs(const State& s) {
+// Inside a parallel region (or on one thread): the team shares the tiles and
+// sets `left` if some particle no longer lies within kSlabSlack cells of the
+// tile (scatter.hpp) it was sorted into, along both tiled axes; no barrier at
+// the end. A logical or: the same in any order.
+void check_sorted_slabs_in_team(const State& s, std::atomic<bool>& left) {
   const CellSort& sort = s.sort;
-  if (!sort.valid) return false;
   const int axis = sort.slab_axis, extent = s.cells.extent(axis);
   const int band_axis = sort.key_axes[1], rows = s.cells.extent(band_axis);
   const int bands = band_count(s), t = sort.slab_thickness;
   const float* x = s.particles.pos(axis);
   const float* y = s.particles.pos(band_axis);
   const int tiles = sort.slab_count * bands;
-  bool holds = true;  // a logical and: the same in any order
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(&& : holds) \
-    if (worth_a_region(s.threads, s.particles.count))
+#pragma omp for schedule(dynamic, 1) nowait
   for (int tile = 0; tile < tiles; ++tile) {
+    if (left.load(std::memory_order_relaxed)) continue;  // the answer is known
     const int slab = tile / bands, band = tile % bands;
     const int first = slab * t, last = std::min(extent, first + t);
     const int first_row = bands > 1 ? band * t : 0;
@@ -200,60 +212,86 @@ bool particles_stay_in_sorted_slabs(const State& s) {
     for_each_tile_range(s, slab, band, bands, [&](std::size_t begin, std::size_t end) {
       inside = inside && all_inside(x, y, begin, end, window);
     });
-    holds = holds && inside;
+    if (!inside) left.store(true, std::memory_order_relaxed);
   }
-  return holds;
 }
 
-// One parallel region: keys and histograms per chunk, the prefix sum per key
-// block, the sorted rows per chunk, then the gathers of the particle arrays
-// (StageTeam barriers: four, then one per particle array).
-void sort_particles_by_cell(State& s) {
+bool particles_stay_in_sorted_slabs(const State& s) {
+  if (!s.sort.valid) return false;
+  std::atomic<bool> left{false};
+#pragma omp parallel num_threads(s.threads) if (worth_a_region(s.threads, s.particles.count))
+  check_sorted_slabs_in_team(s, left);
+  return !left.load();
+}
+
+// Before the sort's team starts: buffers sized, the chunk count chosen.
+void begin_sort(State& s, SortPass& pass) {
   CellSort& sort = s.sort;
-  Particles& p = s.particles;
-  const std::size_t n = p.count, keys = s.cells.size();
-  const int chunks = n >= kMinParallelItems ? kChunks : 1;
+  const std::size_t n = s.particles.count, keys = s.cells.size();
+  pass.chunks = n >= kMinParallelItems ? kChunks : 1;
   sort.key.resize(n);
   sort.source.resize(n);
   sort.scratch.resize(n);
-  sort.histogram.resize(keys * std::size_t(chunks));
-  std::array<std::uint32_t, kPrefixBlocks> block_total{};
-  std::array<double, kChunks> chunk_speed2{};
-  const bool parallel = s.threads > 1 && n >= kMinParallelItems;
-  StageTeam team(s.threads);
-#pragma omp parallel num_threads(s.threads) if (parallel)
-  {
+  sort.histogram.resize(keys * std::size_t(pass.chunks));
+  pass.block_total.fill(0);
+  pass.chunk_speed2.fill(0.0);
+}
+
+// Inside a parallel region (or on one thread): keys and histograms per chunk,
+// the prefix sum per key block, the sorted rows per chunk, then the gathers of
+// the particle arrays (StageTeam barriers: four, then one per particle array).
+// The last array's copy back is not waited for: the caller's next barrier ends it.
+void sort_in_team(State& s, SortPass& pass, StageTeam& team) {
+  CellSort& sort = s.sort;
+  Particles& p = s.particles;
+  const std::size_t n = p.count, keys = s.cells.size();
+  const int chunks = pass.chunks;
 #pragma omp for schedule(dynamic, 1) nowait
-    for (int c = 0; c < chunks; ++c) {
-      count_chunk(s, c, chunks);
-      chunk_speed2[std::size_t(c)] = chunk_max_speed2(p, c, chunks);
-    }
-    team.wait();
-#pragma omp for schedule(static) nowait
-    for (std::size_t b = 0; b < kPrefixBlocks; ++b) block_total[b] = key_block_total(sort, keys, b, chunks);
-    team.wait();
-    // Each block adds up the totals before it itself (no serial step, no barrier).
-#pragma omp for schedule(static) nowait
-    for (std::size_t b = 0; b < kPrefixBlocks; ++b) {
-      std::uint32_t start = 0;
-      for (std::size_t e = 0; e < b; ++e) start += block_total[e];
-      key_block_offsets(sort, keys, b, chunks, start);
-    }
-    team.wait();
-#pragma omp for schedule(dynamic, 1) nowait
-    for (int c = 0; c < chunks; ++c) place_chunk(sort, n, keys, c, chunks);
-    team.wait();
-    gather_particles(p, sort.source.data(), sort.scratch.data(), sort.key.data(), team);
+  for (int c = 0; c < chunks; ++c) {
+    count_chunk(s, c, chunks);
+    pass.chunk_speed2[std::size_t(c)] = chunk_max_speed2(p, c, chunks);
   }
-  sort.bucket_start[keys] = std::uint32_t(n);
+  team.wait();
+#pragma omp for schedule(static) nowait
+  for (std::size_t b = 0; b < kPrefixBlocks; ++b) pass.block_total[b] = key_block_total(sort, keys, b, chunks);
+  team.wait();
+  // Each block adds up the totals before it itself (no serial step, no barrier).
+#pragma omp for schedule(static) nowait
+  for (std::size_t b = 0; b < kPrefixBlocks; ++b) {
+    std::uint32_t start = 0;
+    for (std::size_t e = 0; e < b; ++e) start += pass.block_total[e];
+    key_block_offsets(sort, keys, b, chunks, start);
+    if (b + 1 == kPrefixBlocks) sort.bucket_start[keys] = std::uint32_t(n);  // the end entry
+  }
+  team.wait();
+#pragma omp for schedule(dynamic, 1) nowait
+  for (int c = 0; c < chunks; ++c) place_chunk(sort, n, keys, c, chunks);
+  team.wait();
+  gather_particles(p, sort.source.data(), sort.scratch.data(), sort.key.data(), team);
+}
+
+// After the team: the largest speed, from the chunks' squares.
+void end_sort(State& s, const SortPass& pass) {
+  CellSort& sort = s.sort;
   // sqrt is monotone: the root of the largest square is the largest speed, bit
   // for bit (max_particle_speed, solver.cpp, takes the roots first).
   double speed2 = 0.0;
-  for (int c = 0; c < chunks; ++c) speed2 = max_keeping_nan(speed2, chunk_speed2[std::size_t(c)]);
+  for (int c = 0; c < pass.chunks; ++c) speed2 = max_keeping_nan(speed2, pass.chunk_speed2[std::size_t(c)]);
   sort.max_speed = std::sqrt(speed2);
   sort.max_speed_current = true;
   s.grid_velocity_at_particle_valid = false;  // rows moved
   sort.valid = true;
+}
+
+// The sort in a parallel region of its own (density_estimate_stage runs it in
+// the classification's and splat's region instead).
+void sort_particles_by_cell(State& s) {
+  SortPass pass;
+  begin_sort(s, pass);
+  StageTeam team(s.threads);
+#pragma omp parallel num_threads(s.threads) if (s.threads > 1 && s.particles.count >= kMinParallelItems)
+  sort_in_team(s, pass, team);
+  end_sort(s, pass);
 }
 
 }  // namespace flipcore
