@@ -427,14 +427,23 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
     record_cost(tuning, result.threads > 1, double(std::chrono::duration_cast<std::chrono::nanoseconds>(
                                           std::chrono::steady_clock::now() - start).count()),
                 result.iterations, m);
-  // ||b - A x||, in index order, without storing A x.
+  // ||b - A x||, summed in index order: the squares in one pass with the sum
+  // on one thread, or (a large system on several) first into w, which the CG
+  // no longer needs, on all threads.
   const std::int32_t* nb = ws.neighbours.data();
   const double* x = ws.xc.data();
-  double r2 = 0.0;
-  for (std::size_t n = 0; n < m; ++n) {
+  const auto square = [&](std::size_t n) {
     const std::int32_t* k = nb + 6 * n;
     const double ax = ws.diagonal[n] * x[n] - ((x[k[0]] + x[k[1]]) + (x[k[2]] + x[k[3]]) + (x[k[4]] + x[k[5]]));
-    r2 += (ws.bc[n] - ax) * (ws.bc[n] - ax);
+    return (ws.bc[n] - ax) * (ws.bc[n] - ax);
+  };
+  double r2 = 0.0;
+  if (caller_threads > 1 && m >= kMinParallelItems) {
+    double* squares = ws.w.data();
+    parallel_for(m, caller_threads, [&](std::size_t n) { squares[n] = square(n); });
+    for (std::size_t n = 0; n < m; ++n) r2 += squares[n];
+  } else {
+    for (std::size_t n = 0; n < m; ++n) r2 += square(n);
   }
   result.residual = std::sqrt(r2) / b_norm;
   // Back on the box: off the unknowns compact is m, whose sentinel holds 0.
