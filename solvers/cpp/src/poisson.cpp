@@ -80,9 +80,11 @@ void PoissonWorkspace::reset(const Dims& d, double diagonal_shift) {
   const std::size_t n = d.size();
   open.assign(n, 0);
   unknown.assign(n, 0);
-  // Read only where `unknown` is set (b), or written whole by solve_pcg (x):
-  // sized, not cleared (16 B per box cell less to write).
+  // b is read only where `unknown` is set: sized, not cleared. x is 0 off
+  // `cells` (solve_pcg writes it only there), so clearing those entries
+  // clears it whole, whatever box it held before.
   b.resize(n);
+  for (const std::uint32_t c : cells) x[c] = 0.0;
   x.resize(n);
   cells.clear();
   // Room for every box cell as an unknown, so that no later step allocates
@@ -385,7 +387,7 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
   threads = std::max(1, std::min(threads, ws.dims.ny));
   const double b_norm = std::sqrt(deterministic_sum(m, 1, [&](std::size_t i) { return ws.bc[i] * ws.bc[i]; }));
   if (m == 0 || b_norm == 0.0) {
-    std::fill(ws.x.begin(), ws.x.end(), 0.0);
+    for (const std::uint32_t c : ws.cells) ws.x[c] = 0.0;  // 0 elsewhere already
     return result;
   }
   for (std::vector<double>& p : ws.partial) p.resize(std::max(p.size(), block_count(m)));
@@ -437,18 +439,13 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
     const double ax = ws.diagonal[n] * x[n] - ((x[k[0]] + x[k[1]]) + (x[k[2]] + x[k[3]]) + (x[k[4]] + x[k[5]]));
     return (ws.bc[n] - ax) * (ws.bc[n] - ax);
   };
+  double* squares = ws.w.data();
+  parallel_for(m, caller_threads, [&](std::size_t n) { squares[n] = square(n); });
   double r2 = 0.0;
-  if (caller_threads > 1 && m >= kMinParallelItems) {
-    double* squares = ws.w.data();
-    parallel_for(m, caller_threads, [&](std::size_t n) { squares[n] = square(n); });
-    for (std::size_t n = 0; n < m; ++n) r2 += squares[n];
-  } else {
-    for (std::size_t n = 0; n < m; ++n) r2 += square(n);
-  }
+  for (std::size_t n = 0; n < m; ++n) r2 += squares[n];
   result.residual = std::sqrt(r2) / b_norm;
-  // Back on the box: off the unknowns compact is m, whose sentinel holds 0.
-  const std::int32_t* compact = ws.compact.data();
-  parallel_for(ws.x.size(), caller_threads, [&](std::size_t c) { ws.x[c] = x[compact[c]]; });
+  // Back on the box, where x is 0 off the unknowns already (reset).
+  for (std::size_t n = 0; n < m; ++n) ws.x[ws.cells[n]] = x[n];
   return result;
 }
 

@@ -35,7 +35,7 @@ struct PoissonWorkspace {
   std::vector<std::uint8_t> open;     // neighbours that count on the diagonal
   std::vector<std::uint8_t> unknown;  // 1 where x is solved for
   std::vector<double> b;              // right-hand side
-  std::vector<double> x;              // solution on the box (0 off the unknowns)
+  std::vector<double> x;              // solution on the box (0 off `cells`, also between solves)
   // Compact, built by finalize().
   std::vector<std::uint32_t> cells;       // box index of each unknown, ascending
   // Per box row (fixed y and z, row j + ny k), the unknowns before it; ny nz + 1
@@ -83,7 +83,9 @@ struct PoissonWorkspace {
 
   PoissonWorkspace();
   ~PoissonWorkspace();
-  // Sizes the box arrays for `d` and clears them; keeps capacity.
+  // Sizes the box arrays for `d`; clears open, unknown and x (x through the
+  // last solve's unknowns, the only entries not 0), and leaves b, which
+  // finalize reads on the unknowns only, to the caller; keeps capacity.
   void reset(const Dims& d, double diagonal_shift);
   // After open/unknown/b are filled: the unknown list, couplings, diagonal.
   void finalize(int threads);

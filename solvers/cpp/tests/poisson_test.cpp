@@ -324,10 +324,12 @@ void fill_closed_box(PoissonWorkspace& ws, const Dims& d, int threads, std::uint
   ws.finalize(threads);
 }
 
-// reset keeps b, x and the compact vectors as they were (finalize and the
-// solve write each entry before reading it): a workspace that solved other
-// systems before, larger and smaller, open and closed, cold and warm, gives a
-// fresh workspace's bits, and row_first counts each box row's unknowns.
+// reset keeps b and the compact vectors as they were (finalize and the solve
+// write each entry before reading it) and clears x only where the last solve
+// wrote it: a workspace that held other systems before, larger and smaller,
+// open and closed, solved cold and warm or not at all, gives a fresh
+// workspace's bits (x on the whole box), and row_first counts each box row's
+// unknowns.
 TEST(PoissonWorkspaceReuse, GivesTheBitsOfAFreshWorkspace) {
   const Dims d{24, 20, 16};
   std::vector<float> guess(d.size());
@@ -343,6 +345,7 @@ TEST(PoissonWorkspaceReuse, GivesTheBitsOfAFreshWorkspace) {
         solve_pcg(reused, SolveKind::pressure, solve, threads, start ? guess.data() : nullptr);
         fill_closed_box(reused, Dims{12, 10, 8}, threads, 5u);
         solve_pcg(reused, SolveKind::density, solve, threads);
+        fill_walled_box(reused, Dims{20, 22, 16}, threads, 2, 3u, 1.0);  // finalized, never solved
         fill_walled_box(reused, d, threads, 10, 12345u, 0.0);
         fill_walled_box(fresh, d, threads, 10, 12345u, 0.0);
         const SolveResult a = solve_pcg(reused, SolveKind::pressure, solve, threads, start);
