@@ -439,10 +439,14 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
     const double ax = ws.diagonal[n] * x[n] - ((x[k[0]] + x[k[1]]) + (x[k[2]] + x[k[3]]) + (x[k[4]] + x[k[5]]));
     return (ws.bc[n] - ax) * (ws.bc[n] - ax);
   };
-  double* squares = ws.w.data();
-  parallel_for(m, caller_threads, [&](std::size_t n) { squares[n] = square(n); });
   double r2 = 0.0;
-  for (std::size_t n = 0; n < m; ++n) r2 += squares[n];
+  if (caller_threads > 1 && m >= kMinParallelItems) {
+    double* squares = ws.w.data();
+    parallel_for(m, caller_threads, [&](std::size_t n) { squares[n] = square(n); });
+    for (std::size_t n = 0; n < m; ++n) r2 += squares[n];
+  } else {
+    for (std::size_t n = 0; n < m; ++n) r2 += square(n);
+  }
   result.residual = std::sqrt(r2) / b_norm;
   // Back on the box, where x is 0 off the unknowns already (reset).
   for (std::size_t n = 0; n < m; ++n) ws.x[ws.cells[n]] = x[n];
