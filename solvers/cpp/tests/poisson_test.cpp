@@ -332,7 +332,8 @@ void fill_closed_box(PoissonWorkspace& ws, const Dims& d, int threads, std::uint
 // unknowns.
 TEST(PoissonWorkspaceReuse, GivesTheBitsOfAFreshWorkspace) {
   const Dims d{24, 20, 16};
-  std::vector<float> guess(d.size());
+  const Dims larger{30, 22, 18};
+  std::vector<float> guess(larger.size());  // for this box and the smaller ones
   for (std::size_t c = 0; c < guess.size(); ++c) guess[c] = float(0.01 * std::sin(0.37 * double(c)));
   SolveSettings with_multigrid = settings(Preconditioner::mic0);
   with_multigrid.multigrid = true;
@@ -341,7 +342,7 @@ TEST(PoissonWorkspaceReuse, GivesTheBitsOfAFreshWorkspace) {
     for (int threads : {1, 2})
       for (const float* start : {static_cast<const float*>(nullptr), static_cast<const float*>(guess.data())}) {
         PoissonWorkspace reused, fresh;
-        fill_walled_box(reused, Dims{30, 22, 18}, threads, 4, 99u, 0.0);
+        fill_walled_box(reused, larger, threads, 4, 99u, 0.0);
         solve_pcg(reused, SolveKind::pressure, solve, threads, start ? guess.data() : nullptr);
         fill_closed_box(reused, Dims{12, 10, 8}, threads, 5u);
         solve_pcg(reused, SolveKind::density, solve, threads);
