@@ -59,17 +59,17 @@ struct SolveCells {
 // pass, which finds a cell's open neighbours once. Without it `local` keeps
 // only the cells near a triggered one (local_scope.cpp), and
 // assemble_density_system writes their equations. A grid loop: on one thread
-// below kMinParallelItems cells, where a region would cost more to wake
-// (tens of microseconds) than the loop takes.
+// below kMinParallelItems cells, where waking a second thread costs about as
+// much as the loop takes.
 SolveCells select_solve_cells(State& s, PoissonWorkspace* ws) {
   std::vector<std::uint8_t>& solve = s.dc->solve_cell.data;
   const DensityCorrectionSettings& dc = s.config.density_correction;
   const bool two_sided = dc.sides == DensitySides::two_sided;
   const Dims d = s.cells;
   long count = 0;  // an integer sum and a logical or: the same in any order
-  int dense = 0;
-#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(+ : count) reduction(| : dense) \
-    if (worth_a_region(s.threads, d.size()))
+  int above_resample = 0;
+#pragma omp parallel for num_threads(s.threads) schedule(dynamic, 1) reduction(+ : count) \
+    reduction(| : above_resample) if (worth_a_region(s.threads, d.size()))
   for (int k = 0; k < d.nz; ++k)
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
@@ -80,12 +80,12 @@ SolveCells select_solve_cells(State& s, PoissonWorkspace* ws) {
         if (in && under_dense) in = !touches_air(s, c, open);
         solve[c] = in;
         count += in;
-        dense |= int(in && double(s.density[c]) > dc.resample_above);  // resample_degenerate_cells' test
+        above_resample |= int(in && double(s.density[c]) > dc.resample_above);  // resample_degenerate_cells' test
         if (ws && in) write_equation(s, *ws, c, open);
       }
-  if (dc.scope != DensityScope::local) return {count, dense != 0};
+  if (dc.scope != DensityScope::local) return {count, above_resample != 0};
   restrict_to_local_window(s);  // a subset: none to resample stays none
-  return {long(std::count(solve.begin(), solve.end(), std::uint8_t{1})), dense != 0};
+  return {long(std::count(solve.begin(), solve.end(), std::uint8_t{1})), above_resample != 0};
 }
 
 // The local scope's equations, on its restricted solve cells (a grid loop, as above).
@@ -154,8 +154,7 @@ constexpr std::size_t kBatchesPerBlock = kReductionBlock / kBatch;
 // Moves every particle (or those of `only`) by -interp(grad q), kBatch at a
 // time (stencil_batch.hpp: the same samples bit for bit); returns the largest
 // move [m] before the particles are kept inside, taken batch by batch in the
-// same pass (a separate pass over a per-particle scratch cost a parallel
-// region and 0.2 ms per step on dense_blob). With `left`, the same region then
+// same pass (no per-particle scratch, and no second region for the maximum). With `left`, the same region then
 // checks, once every batch has moved, whether the particles still lie in their
 // sorted tiles (check_sorted_slabs_in_team, sort.cpp): one region to wake
 // instead of two.

@@ -49,9 +49,8 @@ void count_chunk(State& s, int c, int chunks) {
 }
 
 // Four float64 lanes (GCC/Clang vector extensions, as transfer.cpp's pairs):
-// the loop below stays in registers, where a lane array on the stack did not
-// (each group of particles loaded and stored it back: 34 us per chunk of
-// 30,000 particles on dense_blob, now 20).
+// the loop below keeps its maxima in registers, where a lane array on the
+// stack was loaded and stored back for every group of particles.
 using Float4 = float __attribute__((vector_size(16)));
 using Double4 = double __attribute__((vector_size(32)));
 using Mask4 = long long __attribute__((vector_size(32)));

@@ -124,11 +124,9 @@ inline void corner_batch(const Dims& d, const StencilBatch& s, int a, CornerBatc
 // interpolate(), so out[q] equals gather(u, c.at(q)) bit for bit: each lane's
 // eight nodes are loaded and lerped along x at once (scalar, lane by lane),
 // then the y and z lerps run across the lanes (vector lanes). Storing the
-// eight loaded nodes per lane instead and lerping all three axes across the
-// lanes took 24 scalar stores per particle (three components), which the
-// store port and the vector loads that then read them back paid for: the
-// four x-lerped edges halve them (the density correction's displacement
-// 2.17 -> 1.96 ms on dense_blob, one thread).
+// eight loaded nodes per lane and lerping all three axes across the lanes
+// would take 24 scalar stores per particle (three components), each read
+// back by a vector load; the four x-lerped edges halve the stores.
 [[gnu::always_inline]] inline void gather_batch(const float* u, const CornerBatch& c, float* out) {
   alignas(32) float edge[4][kBatch];  // the x-lerped edges at (y, z) = (0,0), (1,0), (0,1), (1,1)
   for (int q = 0; q < kBatch; ++q) {

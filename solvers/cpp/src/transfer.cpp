@@ -98,7 +98,7 @@ FLIPBENCH_KERNEL void scatter_batch(State& s, std::size_t begin, int count) {
     const float* v = p.vel(a) + begin;
     for (int q = 0; q < count; ++q) {
       const Corners corner = c.at(q);
-      scatter_value(acc + corner.base, corner, v[q], a == 0);  // a is a constant: the loop is unrolled
+      scatter_value(acc + corner.base, corner, v[q], a == 0);  // loop-invariant (folded where the loop unrolls)
     }
   }
 }

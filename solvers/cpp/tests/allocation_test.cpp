@@ -172,9 +172,10 @@ INSTANTIATE_TEST_SUITE_P(
 
 }  // namespace
 // Solver::memory() counts every per-particle buffer: with the density
-// correction, local scope and resampling on, the move scratch (4 B), the local
-// particle list (4 B) and the resampling buffers (8 B) are on top of the 52 B
-// of the particle arrays, and the whole stays within 100 B per particle.
+// correction, local scope and resampling on, the local particle list (4 B) and
+// the resampling buffers (the sub-cell order, at least 4 B, and the rows,
+// 4 B) are on top of the 52 B of the particle arrays, and the whole stays
+// within 100 B per particle.
 TEST(MemoryUse, CountsTheDensityCorrectionBuffersAndStaysWithin100BytesPerParticle) {
   Scene scene = make_scene(16, 16, 16, 0.01);
   scene.config.particles_per_cell = 8;
