@@ -399,9 +399,11 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
   } else if (settings.preconditioner == Preconditioner::mic0_blocks) {
     build_incomplete_cholesky(ws, kMicTau, plan_blocks(ws));
   }
-  const bool pipelined = settings.multigrid || settings.preconditioner != Preconditioner::mic0_blocks;
-  // mic0 / ic0: factored in the region, in the order of the sweep schedule.
-  const bool factor = pipelined && !settings.multigrid && settings.preconditioner != Preconditioner::none;
+  // mic0 / ic0 sweep the interleaved schedule (mic0.cpp): planned for the team
+  // that runs, then factored in its order. Multigrid, none and mic0_blocks
+  // never read it.
+  const bool sweeps = !settings.multigrid && (settings.preconditioner == Preconditioner::mic0 ||
+                                              settings.preconditioner == Preconditioner::ic0);
   const double tau = settings.preconditioner == Preconditioner::mic0 ? kMicTau : 0.0;
   const double target = settings.tolerance * b_norm;
   SpinBarrier barrier;
@@ -414,8 +416,10 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
 #endif
 #pragma omp single
     {
-      if (pipelined) plan_sweeps(ws, parts);
-      if (factor) build_incomplete_cholesky_interleaved(ws, tau);
+      if (sweeps) {
+        plan_sweeps(ws, parts);
+        build_incomplete_cholesky_interleaved(ws, tau);
+      }
       barrier.set_parts(parts);
     }
     const int iterations = cg_iterations(ws, settings, target, result.warm, scale, t, parts, barrier);
