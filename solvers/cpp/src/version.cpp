@@ -1,4 +1,4 @@
 #include "flipcore/version.hpp"
 namespace flipcore {
-const char* version() { return "0.2.0"; }
+const char* version() { return "0.2.1"; }
 }
