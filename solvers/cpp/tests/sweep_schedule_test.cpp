@@ -486,7 +486,7 @@ TEST(SweepSchedule, ABrokenDependencyIsCaught) {
 
 // The schedule's capacity covers the whole box and any team on first use:
 // planning a fuller system of the same box for three threads afterwards does
-// not reallocate.
+// not reallocate, nor do the progress counters for a smaller team later.
 TEST(SweepSchedule, PlanningAgainKeepsItsCapacity) {
   PoissonWorkspace ws;
   fill_irregular(ws, 7u);
@@ -501,9 +501,14 @@ TEST(SweepSchedule, PlanningAgainKeepsItsCapacity) {
   EXPECT_EQ(ws.sweep_rows.data(), rows);
   EXPECT_EQ(ws.sweep_groups.data(), groups);
   EXPECT_EQ(ws.sweep_part_groups.data(), parts);
+  const PoissonWorkspace::Progress* progress = ws.progress.get();
   plan_sweeps(ws, 1);
   EXPECT_EQ(ws.sweep_rows.size(), 2u * std::size_t(ws.dims.ny) * std::size_t(ws.dims.nz));
   EXPECT_EQ(schedule_error(ws), "");
+  // The progress counters of the largest team so far serve any smaller one.
+  plan_sweeps(ws, 2);
+  EXPECT_EQ(ws.progress.get(), progress);
+  EXPECT_EQ(ws.progress_parts, 3);
 }
 
 }  // namespace
