@@ -289,9 +289,9 @@ template <int G, class F>
     for (std::size_t i = row[2 * g] + common; i < row[2 * g + 1]; ++i) f(i);
 }
 
-// The number of y rows [0, j] from the first at which the unknowns per row
-// (ws.row_unknowns, count_rows) add up to the fraction part / parts of all
-// unknowns; ny if none does.
+// The least j + 1 such that the unknowns of the y rows 0..j (ws.row_unknowns,
+// from count_rows) reach the fraction part / parts of all unknowns; ny if
+// no j does.
 int quantile_rows(const PoissonWorkspace& ws, int part, int parts) {
   const double target = double(ws.cells.size()) * part / parts;
   double running = 0.0;
