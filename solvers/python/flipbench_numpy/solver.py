@@ -20,7 +20,10 @@ from .memory import keep_freed_memory
 from .poisson import PoissonSolver
 from .timestep import StepSize, UnstableStepError, choose_step
 
-VERSION = "0.1.0"
+# Bumped whenever a step's results change: report sweeps key their cached points
+# on it (0.1.1: the step ends with the density correction; the lattice seeds
+# each box's target count).
+VERSION = "0.1.1"
 
 
 def _particle_array(name: str, array, rows: int | None = None) -> np.ndarray:
