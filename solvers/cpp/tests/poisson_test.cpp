@@ -274,6 +274,17 @@ TEST(Multigrid, ReachesTheToleranceWithTheSameBitsOnOneAndTwoThreads) {
   }
 }
 
+// The neighbour bits of cell (i, j, k) of a closed box: every face but the box's own.
+std::uint8_t inner_faces(const Dims& d, int i, int j, int k) {
+  std::uint8_t open = 0;
+  const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
+  for (int a = 0; a < 3; ++a) {
+    if (at[a] > 0) open |= neighbour_bit(a, 0);
+    if (at[a] + 1 < n[a]) open |= neighbour_bit(a, 1);
+  }
+  return open;
+}
+
 // A closed, completely filled box (no air): the solve pins its first unknown,
 // which becomes the only Dirichlet cell the coarse levels inherit.
 TEST(Multigrid, SolvesAClosedPinnedSystem) {
@@ -284,13 +295,7 @@ TEST(Multigrid, SolvesAClosedPinnedSystem) {
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
         const std::size_t c = d.index(i, j, k);
-        std::uint8_t open = 0;
-        const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
-        for (int a = 0; a < 3; ++a) {
-          if (at[a] > 0) open |= neighbour_bit(a, 0);
-          if (at[a] + 1 < n[a]) open |= neighbour_bit(a, 1);
-        }
-        ws.open[c] = open;
+        ws.open[c] = inner_faces(d, i, j, k);
         ws.unknown[c] = 1;
         ws.b[c] = std::sin(0.3 * i) * std::cos(0.2 * j + 0.1 * k);
       }
@@ -310,14 +315,8 @@ void fill_closed_box(PoissonWorkspace& ws, const Dims& d, int threads, std::uint
     for (int j = 0; j < d.ny; ++j)
       for (int i = 0; i < d.nx; ++i) {
         const std::size_t c = d.index(i, j, k);
-        std::uint8_t open = 0;
-        const int at[3] = {i, j, k}, n[3] = {d.nx, d.ny, d.nz};
-        for (int a = 0; a < 3; ++a) {
-          if (at[a] > 0) open |= neighbour_bit(a, 0);
-          if (at[a] + 1 < n[a]) open |= neighbour_bit(a, 1);
-        }
         seed = seed * 1664525u + 1013904223u;
-        ws.open[c] = open;
+        ws.open[c] = inner_faces(d, i, j, k);
         ws.unknown[c] = 1;
         ws.b[c] = double(seed >> 8) / double(1u << 24) - 0.25;
       }
