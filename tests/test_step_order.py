@@ -14,7 +14,7 @@ from conftest import SMALL_DAM
 from flipbench import metrics
 from flipbench.cases import load_case
 from flipbench.seeding import Particles, seed_particles
-from flipbench.solver_api import make_solver
+from flipbench.solver_api import CELL_FLUID, make_solver
 from flipbench_numpy import NumpySolver
 from scenes import CASES, SMALL_BLOB, SOLVERS
 
@@ -124,4 +124,4 @@ def test_a_step_after_run_stage_moved_the_particles_starts_with_a_fresh_estimate
     moved = _fluid_cells(case, s)
     assert (moved != estimated).any()
     s.step()
-    assert np.array_equal(np.asarray(s.cell_type) == 1, moved)
+    assert np.array_equal(np.asarray(s.cell_type) == CELL_FLUID, moved)

@@ -85,7 +85,10 @@ struct SortKey {
 inline std::size_t sort_key(const State& s, const int c[3]) { return SortKey(s)(c); }
 // Neighbour bits of the cell's non-solid faces.
 std::uint8_t open_neighbours(const State& s, int i, int j, int k);
-// target -= factor * (q_upper - q_lower) / h on every non-solid face.
-void subtract_cell_gradient(State& s, const std::vector<double>& q, double factor, FaceFields& target);
+// target -= factor * (q_upper - q_lower) / h on every non-solid face. With
+// `solved` (the workspace whose solution q is: 0 off its unknowns), face rows
+// between two cell rows without an unknown are skipped where that is exact.
+void subtract_cell_gradient(State& s, const std::vector<double>& q, double factor, FaceFields& target,
+                            const PoissonWorkspace* solved = nullptr);
 
 }  // namespace flipcore

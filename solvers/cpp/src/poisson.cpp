@@ -22,6 +22,14 @@ namespace {
 // on a system of a few thousand unknowns.
 constexpr std::size_t kParallelUnknowns = 4096;
 
+// Row n of A x: the diagonal term less the six couplings, in pairs per axis
+// (the one order every product of A in this file uses).
+[[gnu::always_inline]] inline double row_product(const double* diagonal, const std::int32_t* nb, const double* x,
+                                                 std::size_t n) {
+  const std::int32_t* k = nb + 6 * n;
+  return diagonal[n] * x[n] - ((x[k[0]] + x[k[1]]) + (x[k[2]] + x[k[3]]) + (x[k[4]] + x[k[5]]));
+}
+
 // Block-wise dot products with the blocks of deterministic_sum (parallel.hpp):
 // thread t of `parts` fills its share of the block partials; after a barrier,
 // sum_blocks adds them in block order on every thread.
@@ -53,7 +61,8 @@ std::size_t capacity_bytes(const std::vector<T>& v) {
 
 std::size_t memory_bytes(const PoissonWorkspace& ws) {
   std::size_t total = capacity_bytes(ws.open) + capacity_bytes(ws.unknown) + capacity_bytes(ws.cells) +
-                      capacity_bytes(ws.compact) + capacity_bytes(ws.row_first) + capacity_bytes(ws.neighbours) + capacity_bytes(ws.part_rows) +
+                      capacity_bytes(ws.compact) + capacity_bytes(ws.row_first) + capacity_bytes(ws.neighbours) +
+                      capacity_bytes(ws.part_rows) +
                       capacity_bytes(ws.row_unknowns) + capacity_bytes(ws.block_bounds) +
                       capacity_bytes(ws.sweep_rows) + capacity_bytes(ws.sweep_groups) +
                       capacity_bytes(ws.sweep_part_groups) +
@@ -262,8 +271,7 @@ FLIPBENCH_KERNEL int cg_iterations(PoissonWorkspace& ws, const SolveSettings& se
       const std::size_t end = std::min(m, (b + 1) * kReductionBlock);
       double rz = 0.0, wz = 0.0, rr = 0.0;
       for (std::size_t n = b * kReductionBlock; n < end; ++n) {
-        const std::int32_t* k = nb + 6 * n;
-        const double wn = diagonal[n] * z[n] - ((z[k[0]] + z[k[1]]) + (z[k[2]] + z[k[3]]) + (z[k[4]] + z[k[5]]));
+        const double wn = row_product(diagonal, nb, z, n);
         w[n] = wn;
         rz += r[n] * z[n];
         wz += wn * z[n];
@@ -335,8 +343,8 @@ void record_cost(PoissonWorkspace::Tuning& tuning, bool parallel, double ns, int
   average = average == 0.0 ? cost : 0.7 * average + 0.3 * cost;
 }
 
-// Whether a multiple alpha * guess (in `alpha`) starts the solve: the one nearest the solution in the A-norm, alpha = (g.b)
-// / (g.A g), whose error ||x - x*||_A is then below the zero start's whenever
+// Whether a multiple alpha * guess (in `alpha`) starts the solve: the one
+// nearest the solution in the A-norm, alpha = (g.b) / (g.A g), whose error ||x - x*||_A is then below the zero start's whenever
 // g.b != 0 (the energy 1/2 x.Ax - x.b falls by (g.b)^2 / (2 g.A g)); false
 // when the guess carries nothing. Leaves g in xc and A g in q, for cg_iterations
 // to scale. Its residual may still be about ||b|| (0.4-1.2 ||b|| on
@@ -356,8 +364,7 @@ bool load_guess(PoissonWorkspace& ws, const float* guess, int threads, double& a
     const std::size_t end = std::min(m, (b + 1) * kReductionBlock);
     double gb = 0.0, gag = 0.0;
     for (std::size_t n = b * kReductionBlock; n < end; ++n) {
-      const std::int32_t* k = nb + 6 * n;
-      q[n] = diagonal[n] * g[n] - ((g[k[0]] + g[k[1]]) + (g[k[2]] + g[k[3]]) + (g[k[4]] + g[k[5]]));
+      q[n] = row_product(diagonal, nb, g, n);
       gb += g[n] * bc[n];
       gag += g[n] * q[n];
     }
@@ -439,8 +446,7 @@ SolveResult solve_pcg(PoissonWorkspace& ws, SolveKind kind, const SolveSettings&
   const std::int32_t* nb = ws.neighbours.data();
   const double* x = ws.xc.data();
   const auto square = [&](std::size_t n) {
-    const std::int32_t* k = nb + 6 * n;
-    const double ax = ws.diagonal[n] * x[n] - ((x[k[0]] + x[k[1]]) + (x[k[2]] + x[k[3]]) + (x[k[4]] + x[k[5]]));
+    const double ax = row_product(ws.diagonal.data(), nb, x, n);
     return (ws.bc[n] - ax) * (ws.bc[n] - ax);
   };
   double r2 = 0.0;

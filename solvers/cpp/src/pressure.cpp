@@ -112,12 +112,12 @@ FLIPBENCH_KERNEL void subtract_row(float* __restrict u, const std::uint8_t* __re
 
 namespace {
 
-// When q is the shared workspace's x (0 off its unknowns) on the cell box and
-// scale > 0, its per-row unknown bounds: a face between two cells of rows
+// The per-row unknown bounds of `ws` when q is its solution (0 off its
+// unknowns) on the cell box and scale > 0: a face between two cells of rows
 // without an unknown then keeps its value bit for bit (u - scale * (0 - 0) is
 // u - (+0), which is u for every u), so its row is skipped. Else nullptr.
-const std::uint32_t* rows_to_skip(const State& s, const std::vector<double>& q, double scale) {
-  const PoissonWorkspace* ws = s.poisson.get();
+const std::uint32_t* rows_to_skip(const State& s, const PoissonWorkspace* ws, const std::vector<double>& q,
+                                  double scale) {
   const Dims d = s.cells;
   if (!ws || &q != &ws->x || !(scale > 0.0)) return nullptr;
   if (ws->dims.nx != d.nx || ws->dims.ny != d.ny || ws->dims.nz != d.nz) return nullptr;
@@ -127,10 +127,11 @@ const std::uint32_t* rows_to_skip(const State& s, const std::vector<double>& q, 
 
 }  // namespace
 
-void subtract_cell_gradient(State& s, const std::vector<double>& q, double factor, FaceFields& target) {
+void subtract_cell_gradient(State& s, const std::vector<double>& q, double factor, FaceFields& target,
+                            const PoissonWorkspace* solved) {
   const Dims d = s.cells;
   const double scale = factor / s.h;
-  const std::uint32_t* row_first = rows_to_skip(s, q, scale);
+  const std::uint32_t* row_first = rows_to_skip(s, solved, q, scale);
   // Whether cell row (j, k) has no unknown (rows outside the box have none).
   const auto no_unknowns = [&](int j, int k) {
     if (j < 0 || j >= d.ny || k < 0 || k >= d.nz) return true;
@@ -179,7 +180,7 @@ void project_pressure(State& s) {
   s.stats.pressure_residual = result.residual;
   parallel_for(s.cells.size(), s.threads, [&](std::size_t c) { s.pressure[c] = float(ws.x[c]); });
   // Only fluid-adjacent faces change: elsewhere both sides have p = 0.
-  subtract_cell_gradient(s, ws.x, s.dt / s.config.density, s.velocity);
+  subtract_cell_gradient(s, ws.x, s.dt / s.config.density, s.velocity, &ws);
 }
 
 double max_fluid_divergence(const State& s) {

@@ -279,8 +279,8 @@ TEST(MemoryUse, CountsTheMultigridLevelsAndTheSweepBuffers) {
   std::size_t levels = 0;
   for (const MultigridLevel& l : w.multigrid->levels) levels += level_lower_bound(l);
   EXPECT_GE(mg.memory().grid_bytes, mic.memory().grid_bytes + levels);
-  const std::size_t solve_time = 4 * (w.sweep_rows.size() + w.sweep_groups.size()) + 8 * (w.partial[0].size() + w.partial[1].size() +
-                                                                  w.partial[2].size());
+  const std::size_t solve_time = 4 * (w.sweep_rows.size() + w.sweep_groups.size()) +
+                                 8 * (w.partial[0].size() + w.partial[1].size() + w.partial[2].size());
   ASSERT_GT(solve_time, 0u);
   std::size_t arrays = w.open.capacity() + w.unknown.capacity() +
                        4 * (w.cells.capacity() + w.compact.capacity() + w.neighbours.capacity());

@@ -147,9 +147,9 @@ TEST(Pressure, ClosedCompletelyFilledContainerStaysStill) {
 }
 
 // subtract_cell_gradient skips the face rows between cell rows without an
-// unknown when q is the workspace's x: on a field with arbitrary values
-// (-0.0 and large ones among them) it gives the bits of the full pass, which
-// runs when q is a copy.
+// unknown when given the workspace that solved q: on a field with arbitrary
+// values (-0.0 and large ones among them) it gives the bits of the full pass,
+// which runs without it.
 TEST(Pressure, GradientWithRowsSkippedGivesTheFullPassBits) {
   testing::Scene s = testing::make_scene(16, 12, 10, 0.05);
   testing::add_box(s, {0.1, 0.0, 0.1}, {0.45, 0.3, 0.35}, 1.0, {1.0, -0.5, 0.25});
@@ -173,10 +173,9 @@ TEST(Pressure, GradientWithRowsSkippedGivesTheFullPassBits) {
     }
   FaceFields full = skipped;
   const FaceFields before = skipped;
-  const std::vector<double> copy = ws.x;
   const double factor = st.dt / st.config.density;
-  subtract_cell_gradient(st, ws.x, factor, skipped);
-  subtract_cell_gradient(st, copy, factor, full);
+  subtract_cell_gradient(st, ws.x, factor, skipped, &ws);
+  subtract_cell_gradient(st, ws.x, factor, full);
   long changed = 0;
   for (int a = 0; a < 3; ++a) {
     ASSERT_EQ(skipped[a].data.size(), full[a].data.size());
