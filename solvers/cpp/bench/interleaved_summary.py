@@ -69,6 +69,14 @@ def print_table(base: dict, new: dict) -> None:
         print(f"  {name:<20} {b!s:>9} {bi!s:>8} {n!s:>9} {ni!s:>8} {ratio:>7}")
 
 
+def write_json(path: str, data: dict) -> None:
+    """Writes `data` to a temporary file beside `path`, then renames it over `path`."""
+    temporary = f"{path}.tmp"
+    with open(temporary, "w", encoding="utf-8") as handle:
+        json.dump(data, handle, indent=1)
+    os.replace(temporary, path)
+
+
 def main() -> int:
     if len(sys.argv) < 5:
         print(__doc__, file=sys.stderr)
@@ -83,8 +91,7 @@ def main() -> int:
                 print(f"interleaved_summary: no runs of {scene} ({label}) in {out}/json", file=sys.stderr)
                 return 2
             pooled[label] = pool(paths, commits[label])
-            with open(os.path.join(out, f"{scene}.{label}.json"), "w", encoding="utf-8") as handle:
-                json.dump(pooled[label], handle, indent=1)
+            write_json(os.path.join(out, f"{scene}.{label}.json"), pooled[label])
         print(f"\n== {scene}: run medians (ms) base {pooled['base']['run_medians_ms']}, "
               f"new {pooled['new']['run_medians_ms']}")
         base_path, new_path = (os.path.join(out, f"{scene}.{label}.json") for label in ("base", "new"))
